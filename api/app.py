@@ -8,16 +8,14 @@ import json
 
 from fastapi import FastAPI
 
-from service.config import Limits
+from service.app.settings import VERSION, get_settings
+from service.engine.limits import Limits
 
 from . import errors
 from .routers import analysis as analysis_router
 from .routers import filters as filters_router
 from .routers import health, retina, scenes, sensors, simulate
 from .routers import sampling as sampling_router
-
-MAX_BODY_BYTES = 64 * 1024 * 1024
-
 
 class BodyLimit:
     """ASGI middleware refusing request bodies over ``max_body_bytes`` with 413, whether or not the
@@ -73,13 +71,17 @@ class BodyLimit:
         await send({"type": "http.response.body", "body": body})
 
 
-def create_app(limits: Limits | None = None, max_body_bytes: int = MAX_BODY_BYTES,
-               max_concurrent: int = 2) -> FastAPI:
-    """Build the app.  ``limits`` default to :meth:`Limits.from_env`."""
-    app = FastAPI(title="Sensorium", version="0.1.0",
+def create_app(limits: Limits | None = None, max_body_bytes: int | None = None,
+               max_concurrent: int | None = None) -> FastAPI:
+    """Build the app.  ``limits``, ``max_body_bytes`` and ``max_concurrent`` default to the service's
+    settings (:func:`service.app.settings.get_settings`)."""
+    settings = get_settings()
+    max_body_bytes = settings.max_body_bytes if max_body_bytes is None else max_body_bytes
+    max_concurrent = settings.max_concurrent if max_concurrent is None else max_concurrent
+    app = FastAPI(title="Sensorium", version=VERSION,
                   description="Physical simulation of imagers and displays: Monte Carlo imager integrals with "
                               "per-photosite standard errors; displays as continuous light sources.")
-    app.state.limits = limits or Limits.from_env()
+    app.state.limits = limits or settings
     app.state.slots = threading.BoundedSemaphore(max_concurrent)
     errors.install(app)
     app.add_middleware(BodyLimit, max_body_bytes=max_body_bytes)

@@ -6,7 +6,7 @@ from typing import Optional
 
 from pydantic import BaseModel, Field
 
-from service.spec import CaptureRequest, DisplayRequest  # noqa: F401  (re-exported for the routers)
+from service.app.requests import CaptureRequest, DisplayRequest  # noqa: F401  (re-exported for the routers)
 
 
 class DimensionModel(BaseModel):

@@ -10,8 +10,8 @@ from typing import Literal, Optional
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from service.poisson import METHODS
-from service.samplers import SAMPLER_NAMES
+from service.engine.poisson import METHODS
+from service.engine.samplers import SAMPLER_NAMES
 
 
 class _Spec(BaseModel):

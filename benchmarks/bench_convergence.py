@@ -5,7 +5,7 @@ pixels (fill factor 1): the zone plate sin(k(x² + y²)) with its corner frequen
 2.2× Nyquist (smooth integrand within each pixel), and checkerboards with squares of 7 µm
 (0.71× Nyquist) and 3 µm (1.67× Nyquist), whose edges cross pixels (discontinuous integrand).
 For each sampler and N = 16, 64, 256, 1024 samples per pixel (the sampler's default replicates)
-it runs ``service.integrator.integrate`` with 3 seeds and measures the RMSE against the scenes'
+it runs ``service.engine.integrator.integrate`` with 3 seeds and measures the RMSE against the scenes'
 exact ``box_mean`` (Fresnel integrals / exact area coverage) and the wall time, then fits
 log RMSE = a + slope·log N.  Expected (Mitchell 1996; Owen 1997): random −0.5; jittered about
 −1 on smooth integrands and −0.75 across edges; scrambled Sobol at least as good as jittered.
@@ -24,10 +24,10 @@ import _common  # noqa: F401
 import numpy as np
 
 from _common import HERE, environment_lines, md_table
-from service.integrator import integrate
-from service.photosites import BoxAperture, GridPhotosites
-from service.samplers import SAMPLER_NAMES, make_sampler
-from service.scenes import Checkerboard, ZonePlate
+from service.engine.integrator import integrate
+from service.engine.photosites import BoxAperture, GridPhotosites
+from service.engine.samplers import SAMPLER_NAMES, make_sampler
+from service.engine.scenes import Checkerboard, ZonePlate
 
 SIDE, PITCH = 64, 5e-6
 NYQ = 1.0 / (2 * PITCH)

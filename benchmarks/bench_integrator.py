@@ -4,7 +4,7 @@ For each case (smooth: local frequency below Nyquist everywhere; aliased: k = 3e
 the spec's default) and each sampler at 4, 16, 64, 256 samples per pixel (default replicates,
 ``sampler.default_replicates(n)``), it reports:
 
-* best-of-3 wall time of ``service.integrator.integrate`` and the first (cold-cache) call,
+* best-of-3 wall time of ``service.engine.integrator.integrate`` and the first (cold-cache) call,
 * samples per second,
 * the true RMSE against the exact box integral (``ZonePlate.box_mean`` over each pixel),
 * the reported error sqrt(mean(std_error²)) and its ratio to the true RMSE,
@@ -29,12 +29,12 @@ from scipy import stats
 
 from _common import (CLEAN_LOAD, LoadMonitor, environment_lines, load_line, md_table, timed_clean,
                      wait_for_quiet, write_section)
-from service import engine
-from service.config import Limits
-from service.integrator import integrate
-from service.photosites import BoxAperture, GridPhotosites
-from service.samplers import SAMPLER_NAMES, make_sampler
-from service.scenes import ZonePlate
+from service import app as engine
+from service.engine.limits import Limits
+from service.engine.integrator import integrate
+from service.engine.photosites import BoxAperture, GridPhotosites
+from service.engine.samplers import SAMPLER_NAMES, make_sampler
+from service.engine.scenes import ZonePlate
 
 SIDE = 512
 PITCH = 5e-6
@@ -260,7 +260,7 @@ def main() -> None:
         "- † grid is deterministic: its std_error is the spread of interleaved sub-grid means, documented as an "
         "error indication, not a statistical error, so the t expectation is only a reference",
         "- samplers: the five required (grid, random, jittered, poisson_disk, sobol) and, marked (extra), any "
-        "others in `service.samplers.SAMPLER_NAMES` at run time",
+        "others in `service.engine.samplers.SAMPLER_NAMES` at run time",
         f"- timing: one cold call (\"1st call\"), then repeated until {REPEATS} runs were timed with under "
         f"{CLEAN_LOAD} cores of background load (at most 6 runs, waiting for quiet in between, no retries after "
         f"{BUDGET_S:.0f} s); best of the clean runs (or of all, if none was clean). bg load: cores used by other "

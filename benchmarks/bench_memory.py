@@ -1,4 +1,4 @@
-"""Peak memory and time of large captures through ``service.engine.capture``.
+"""Peak memory and time of large captures through ``service.app.capture``.
 
 Each capture (zone plate, jittered, output filtered_radiance) runs in its own fresh Python
 subprocess, so its peak resident set size is its own: the parent reads it from the rusage
@@ -49,8 +49,8 @@ def child(side: int, spp: int) -> None:
 
     import numpy as np
 
-    from service import engine
-    from service.config import Limits
+    from service import app as engine
+    from service.engine.limits import Limits
 
     limits = Limits(max_photosites=max(Limits.max_photosites, side * side),
                     max_samples=max(2**27, side * side * spp))
@@ -185,7 +185,7 @@ def main() -> None:
         "",
         *env,
         load_line(quiet, during),
-        f"- job: `service.engine.capture` of a zone plate (k = {K:g} rad/m², offset 0, amplitude 1), CCD pitch "
+        f"- job: `service.app.capture` of a zone plate (k = {K:g} rad/m², offset 0, amplitude 1), CCD pitch "
         f"{PITCH * 1e6:g} µm, fill factor 1, sampler jittered, sampling.method monte_carlo (checked: plan samples_used = photosites × spp), output filtered_radiance, Limits(max_samples ≥ 2**27, "
         "other fields default: tile_samples 2**19, 2 workers)",
         "- each size in a fresh subprocess; peak RSS = that child's ru_maxrss from os.wait4 (includes the "

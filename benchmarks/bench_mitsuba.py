@@ -1,6 +1,6 @@
 """3-D scenes (issue 8): our capture of the Cornell box against Mitsuba's own renderer.
 
-The same scene (service.mitsuba_scene BUILTINS["cornell_box"], i.e. mitsuba.cornell_box()), the same
+The same scene (service.scenes3d.mitsuba_scene BUILTINS["cornell_box"], i.e. mitsuba.cornell_box()), the same
 camera (origin (0, 0, 3.9), 40° horizontal field) and the same spectral band: the CCD's default
 sensitivity Q(λ) (constant 0.6 over 400–700 nm), as a photon-weighted band Q·λ/∫Q·λ.
 
@@ -33,8 +33,7 @@ import numpy as np
 from _common import HERE, ROOT, LoadMonitor, environment_lines, load_line, md_table, wait_for_quiet
 
 from service import capture
-from service import mitsuba_scene as ms
-
+from service.scenes3d import mitsuba_scene as ms
 PITCH = 5e-6
 FOV = 40.0
 
@@ -58,7 +57,7 @@ def cos4(n: int, sub: int = 4) -> np.ndarray:
 
 def mitsuba_scene(n: int):
     from sensor_models.spec import CCDSensor
-    from service.engine import build_ccd
+    from service.app.build import build_ccd
 
     mi = ms._mi()
     q = build_ccd(CCDSensor.model_validate({"kind": "ccd"})).quantum_efficiency_curves()[0]

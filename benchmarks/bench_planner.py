@@ -20,8 +20,7 @@ import numpy as np
 
 from _common import LoadMonitor, environment_lines, load_line, md_table, wait_for_quiet, write_section
 
-from service import engine
-
+from service import app as engine
 SENSOR = {"kind": "ccd", "rows": 64, "columns": 64, "pitch_m": 5e-6}
 SPPS = (4, 16, 64)
 

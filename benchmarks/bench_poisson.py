@@ -1,4 +1,4 @@
-"""Poisson-disk generators: points per second of each method of service.poisson and of scipy.
+"""Poisson-disk generators: points per second of each method of service.engine.poisson and of scipy.
 
 For each method it times ``poisson_disk_points`` (periodic, best of ``--repeats``) at the given
 target counts and reports points/s, the packing fraction θ = N·πr²/4 and the relative radius
@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 from scipy.stats import qmc
 
 from _common import HERE, environment_lines, md_table
-from service.poisson import poisson_disk_points, radius_for_count
+from service.engine.poisson import poisson_disk_points, radius_for_count
 
 
 def run(method, count, repeats, seed=1):

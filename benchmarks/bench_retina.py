@@ -10,8 +10,7 @@ import time
 from _common import LoadMonitor, environment_lines, load_line, md_table, wait_for_quiet, write_section
 
 from sensor_models.retina import generate_mosaic
-from service import engine
-
+from service import app as engine
 FIELDS = [((0.0, 0.0), (2.0, 2.0)), ((0.0, 0.0), (10.0, 10.0)), ((5.0, 0.0), (2.0, 2.0)), ((15.0, 5.0), (4.0, 4.0))]
 
 

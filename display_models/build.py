@@ -1,16 +1,16 @@
 """Display models and emitted-light scenes from request specs (display_models.spec).
 
-Used by service.engine.display (``prefix = "display"``) and by service.engine.build_scene for a display
-scene (``prefix = "scene.display"``).  Bad values raise service.errors.InputError naming the field.
+Used by service.app.display (``prefix = "display"``) and by service.app.build.build_scene for a display
+scene (``prefix = "scene.display"``).  Bad values raise service.engine.errors.InputError naming the field.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from service.errors import InputError
-from service.photosites import BoxAperture, GridPhotosites
-from service.spectra import Spectrum
+from service.engine.errors import InputError
+from service.engine.photosites import BoxAperture, GridPhotosites
+from service.engine.spectra import Spectrum
 
 from . import colour_model as cm
 from .crt import CRT
@@ -85,18 +85,9 @@ def build_emission(spec, image_spec, code: np.ndarray, *, motion=(0.0, 0.0), tra
                            ambient=basis.K == 4)
 
 
-def build_scene(scene_spec, limits=None) -> DisplayEmission:
-    """A display scene (``scene.kind = "display"``) for service.engine.build_scene."""
-    from service.codecs import image_code_values
-    from service.config import Limits
-
-    limits = limits or Limits.from_env()
-    try:
-        code = image_code_values(scene_spec.image, limits)
-    except InputError as exc:
-        exc.field = "scene." + exc.field
-        exc.args = (f"{exc.field}: {exc.message}",)
-        raise
+def build_scene(scene_spec, code: np.ndarray) -> DisplayEmission:
+    """A display scene (``scene.kind = "display"``) showing code values ``code`` (H, W, 3) in [0, 1], the
+    decoded ``scene_spec.image``."""
     em = build_emission(scene_spec.display, scene_spec.image, code, motion=scene_spec.motion_px_per_s,
                         tracking=scene_spec.tracking_px_per_s, prefix="scene.display")
     if scene_spec.temporal == "frame_average":

@@ -14,7 +14,7 @@ then the black level: D' = b + (1 − b)·D with b = L_black / L_peak (BT.1886 h
 
 Sources: IEC 61966-2-1 (sRGB), ITU-R BT.1886 (2011), SMPTE ST 2084 (PQ); colour-science 0.4.7
 (``colour.models.eotf_sRGB``, ``eotf_BT1886``, ``eotf_ST2084``, ``colour.MSDS_DISPLAY_PRIMARIES``,
-``colour.MSDS_CMFS``, ``colour.SDS_ILLUMINANTS``).  Luminance uses K_m = 683 lm/W (as service.engine).
+``colour.MSDS_CMFS``, ``colour.SDS_ILLUMINANTS``).  Luminance uses K_m = 683 lm/W (as service.app.build).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from service import spectra
-from service.spectra import Spectrum
+from service.engine import spectra
+from service.engine.spectra import Spectrum
 
 K_M = 683.0  # lm/W, maximum luminous efficacy used throughout the service
 

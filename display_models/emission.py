@@ -1,4 +1,4 @@
-"""A display's continuous emitted light as a :class:`service.scenes.Scene`.
+"""A display's continuous emitted light as a :class:`service.engine.scenes.Scene`.
 
 Display-plane coordinates follow the sensor convention: metres, origin at the panel centre, x right,
 y up; pixel (row 0, column 0) is at the top left, its centre at x = −(W − 1)/2·p, y = +(H − 1)/2·p.
@@ -33,7 +33,7 @@ from typing import Optional
 
 import numpy as np
 
-from service.scenes import Scene
+from service.engine.scenes import Scene
 
 from .kernels import Kernel1D
 from .timing import HoldTiming, PhosphorResponse, ScanTiming

@@ -1,7 +1,7 @@
-"""An ideal display: each pixel reconstructed with a named filter of service.filters (separable 2-D).
+"""An ideal display: each pixel reconstructed with a named filter of service.engine.filters (separable 2-D).
 
 c_k(x, y) = Σ_{r,c} D_k[r, c]·h((x − x_c)/p)·h((y − y_r)/p): the seed lecture's reconstruction
-Σ f(nT) h(x − nT) with h normalised (∫h = 1, service.filters), so each pixel's light is drive·p²
+Σ f(nT) h(x − nT) with h normalised (∫h = 1, service.engine.filters), so each pixel's light is drive·p²
 exactly.  A partition-of-unity filter (box, tent, the Mitchell–Netravali line B + 2C = 1) gives a uniform
 field from a uniform image; others ripple at the pixel frequency.  Filters with negative lobes (sinc,
 Lanczos, Kaiser-windowed sinc, Catmull-Rom) emit negative "light" next to edges: a mathematical display,
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from service.filters import make_filter
+from service.engine.filters import make_filter
 
 from .emission import DisplayModel, EmitterType
 from .kernels import FilterKernel

@@ -8,7 +8,7 @@ two 1-D differences (closed-form box integral).
 - :class:`BoxKernel` — 1 on |u| < w/2 (∫ = w): sample-and-hold pixels and subpixel apertures.
 - :class:`GaussianKernel` — CRT spot, exp(−u²/2σ²)/(σ√(2π)), truncated at 6σ and renormalised so
   ∫ = 1 exactly (the tail beyond 6σ, 2·10⁻⁹ of the light, is redistributed); K via erf.
-- :class:`FilterKernel` — an ideal display's reconstruction filter h(u/p)/p from service.filters
+- :class:`FilterKernel` — an ideal display's reconstruction filter h(u/p)/p from service.engine.filters
   (∫ = 1); K from a tabulated cumulative integral (Simpson on a 1/2048-sample grid aligned with the
   filter's breaks, cubic Hermite between nodes using h itself as the derivative: error < 1e-12).
 """
@@ -97,7 +97,7 @@ class GaussianKernel(Kernel1D):
 
 @dataclass(frozen=True)
 class FilterKernel(Kernel1D):
-    """A service.filters filter h (x in samples, ∫h = 1) at pitch p: k(u) = h(u/p)/p, ∫k = 1."""
+    """A service.engine.filters filter h (x in samples, ∫h = 1) at pitch p: k(u) = h(u/p)/p, ∫k = 1."""
 
     filt: object
     pitch_m: float
@@ -113,7 +113,7 @@ class FilterKernel(Kernel1D):
         right = self._h(np.nextafter(x[:-1], np.inf))
         left = self._h(np.nextafter(x[1:], -np.inf))
         c = np.concatenate([[0.0], np.cumsum(np.diff(x) / 6.0 * (right + 4.0 * self._h(mid) + left))])
-        total = float(c[-1])  # service.filters normalises ∫h = 1; the table confirms it to ~1e-13
+        total = float(c[-1])  # service.engine.filters normalises ∫h = 1; the table confirms it to ~1e-13
         object.__setattr__(self, "_table", (x, c / total, total, R))
 
     def _h(self, x):

@@ -1,8 +1,8 @@
 """Request specifications of display models, input images and display scenes (validated, unit-carrying).
 
-Importable before service.spec (which imports this module to build its unions): it defines its own
+Importable before service.app.requests (which imports this module to build its unions): it defines its own
 ``Spec`` base with the same configuration (unknown fields and NaN/Inf refused) and imports nothing from
-service.spec.  Every display kind has working defaults: ``{"kind": "crt"}`` alone is valid.
+service.app.requests.  Every display kind has working defaults: ``{"kind": "crt"}`` alone is valid.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from typing import Annotated, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
-from service.filters import FILTER_NAMES
+from service.engine.filters import FILTER_NAMES
 
 #: literal copies (importing the specs must not import colour-science); tests check them against the code
 EOTF_NAMES = ("srgb", "gamma", "bt1886", "pq", "linear")
@@ -22,7 +22,7 @@ DISPLAY_KINDS = ("sample_and_hold", "crt", "subpixel", "filter")
 
 
 class Spec(BaseModel):
-    """Same configuration as service.spec.Spec; defined here so this module imports before service.spec."""
+    """Same configuration as service.app.requests.Spec; defined here so this module imports before service.app.requests."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -241,7 +241,7 @@ class DisplayScene(DisplayViewing):
 
 
 class DisplayRequestFields(DisplayViewing):
-    """The fields of a display request (service.spec.DisplayRequest adds ``sampling``)."""
+    """The fields of a display request (service.app.requests.DisplayRequest adds ``sampling``)."""
 
     image: ImageSpec
     display: DisplaySpec
@@ -254,12 +254,3 @@ class DisplayRequestFields(DisplayViewing):
         None, max_length=401, description="wavelengths (nm) at which to return the spectral radiance")
 
 
-def field_path(loc, error_type: str = "") -> str:
-    """Dotted field path from a pydantic location, without the display-kind tags of the union; an unknown or
-    missing kind names ``<field>.kind`` (as the HTTP layer, api/errors.py, does)."""
-    parts = [str(p) for p in loc]
-    out = [p for i, p in enumerate(parts) if not (i > 0 and parts[i - 1] == "display" and p in DISPLAY_KINDS)]
-    field = ".".join(out) or "body"
-    if error_type in ("union_tag_invalid", "union_tag_not_found"):
-        field += ".kind"
-    return field

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from service.photosites import BoxAperture, GridPhotosites
+from service.engine.photosites import BoxAperture, GridPhotosites
 
 #: Bayer mosaics, rows top first: photosite (row 0, col 0) gets pattern[0][0].
 BAYER = {
@@ -242,8 +242,8 @@ class CCD:
         return np.tile(p, (-(-r // p.shape[0]), -(-c // p.shape[1])))[:r, :c]
 
     def quantum_efficiency_curves(self) -> list:
-        """η_c(λ) per spectral class (electrons per photon) as :class:`service.spectra.Spectrum`."""
-        from service.spectra import flat
+        """η_c(λ) per spectral class (electrons per photon) as :class:`service.engine.spectra.Spectrum`."""
+        from service.engine.spectra import flat
 
         table = dict(self.qe_curves)
         out = []
@@ -267,7 +267,7 @@ class CCD:
 
     def photons_per_unit_radiance(self, exposure_s: float) -> float:
         """Photons per photosite per exposure for grey radiance 1 W·sr⁻¹·m⁻²·nm⁻¹ over the mono band."""
-        from service.spectra import HC_J_NM
+        from service.engine.spectra import HC_J_NM
 
         l1, l2 = self.wavelength_range_nm
         spectral = (l2 * l2 - l1 * l1) * 0.5 / HC_J_NM
@@ -432,7 +432,7 @@ def qe_preset_curves(name: str, peak) -> dict:
     """colour-science's measured camera sensitivities (``colour.MSDS_CAMERA_SENSITIVITIES[name]``) as
     η curves R, G, B.  The data are relative (each channel peaks at 1); each channel is scaled so its
     peak is ``peak`` (a float, or a dict per class), electrons per photon."""
-    from service.spectra import Spectrum, colour_science
+    from service.engine.spectra import Spectrum, colour_science
 
     colour = colour_science()
     m = colour.MSDS_CAMERA_SENSITIVITIES[name]
@@ -449,7 +449,7 @@ def qe_preset_curves(name: str, peak) -> dict:
 
 def from_spec(spec) -> CCD:
     """The engine's CCD from a validated :class:`sensor_models.spec.CCDSensor`."""
-    from service.spectra import Spectrum
+    from service.engine.spectra import Spectrum
 
     curves = {}
     if spec.qe_preset is not None:

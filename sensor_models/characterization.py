@@ -44,7 +44,7 @@ import math
 
 import numpy as np
 
-from service.errors import InputError
+from service.engine.errors import InputError
 
 EMVA_RELEASE = "EMVA 1288 Release 4.0 (linear camera model)"
 QUANTIZATION_VAR_DN2 = 1.0 / 12.0
@@ -99,7 +99,7 @@ class Bench:
 
     def irradiance_w_m2(self, mu_p):
         """E = μp·hc/(A·t·λ), W/m², of a flat field of μp photons per pixel."""
-        from service.spectra import HC_J_NM
+        from service.engine.spectra import HC_J_NM
 
         return np.asarray(mu_p) * (HC_J_NM / self.wavelength_nm) / (self.pixel_area_m2 * self.exposure_s)
 
@@ -333,138 +333,8 @@ def frames_per_channel(request) -> int:
             + 2 * request.dark_pairs + 2 * n_dark + 2 * request.spatial_frames)
 
 
-def characterize(request, limits=None) -> dict:
-    """Run the EMVA 1288 characterization of :class:`sensor_models.spec.CharacterizationRequest` (or a dict).
-
-    Returns a JSON-ready dict (NaN as None): the conditions, and per channel the figures, the figures the
-    sensor was built with, their relative errors, the photon-transfer data and the dark series.  The
-    cost, ROI pixels × frames × channels, is checked against ``limits.max_samples`` (service.config.Limits,
-    default from the environment) before anything is simulated (LimitError, 413).
-    """
-    from pydantic import ValidationError
-
-    from service.config import Limits
-    from service.errors import LimitError
-
-    from .ccd import from_spec
-    from .spec import CharacterizationRequest
-
-    if not isinstance(request, CharacterizationRequest):
-        try:
-            request = CharacterizationRequest.model_validate(request)
-        except ValidationError as exc:
-            err = exc.errors()[0]
-            raise InputError(".".join(str(p) for p in err["loc"]) or "body", err["msg"]) from None
-    full = from_spec(request.sensor)
-    r0, c0 = default_roi(full)
-    rows = min(request.roi_rows or r0, full.rows)
-    cols = min(request.roi_columns or c0, full.columns)
-    ccd = dataclasses.replace(full, rows=rows, columns=cols)
-    names = ccd.class_names
-    channels = request.channels or names
-    limits = limits or Limits.from_env()
-    cost = rows * cols * frames_per_channel(request) * len(channels)
-    if cost > limits.max_samples:
-        raise LimitError("roi_rows", f"{rows}×{cols} pixels × {frames_per_channel(request)} frames × "
-                                     f"{len(channels)} channels = {cost} pixel-frames exceed the limit of "
-                                     f"{limits.max_samples} (SENSORIUM_MAX_SAMPLES): shrink the ROI, the steps or "
-                                     "the channels")
-    curves = ccd.quantum_efficiency_curves()
-    out = []
-    for name in channels:
-        c = names.index(name)
-        if np.count_nonzero(ccd.class_map() == c) < 2:
-            raise InputError("roi_rows", f"the ROI holds fewer than two {name} pixels")
-        wl = request.wavelength_nm if request.wavelength_nm is not None else _default_wavelength(curves[c])
-        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([request.seed, 0x1288, c])))
-        out.append(measure_channel(ccd, c, wl, request, rng))
-    result = {
-        "standard": EMVA_RELEASE,
-        "sensor": request.sensor.model_dump(mode="json"),
-        "conditions": {
-            "roi": [rows, cols],
-            "exposure_s": request.exposure_s,
-            "illumination_f_number": request.illumination_f_number,
-            "pixel_area_m2": full.pitch_m ** 2,
-            "effective_fill_factor": full.effective_fill_factor,
-            "acceptance_half_angle_deg": full.acceptance_half_angle_deg,
-            "effective_projected_solid_angle_sr": full.projected_solid_angle_sr,
-            "steps": request.steps,
-            "refine_steps": request.refine_steps,
-            "dark_pairs": request.dark_pairs,
-            "spatial_frames": request.spatial_frames,
-            "seed": request.seed,
-        },
-        "channels": out,
-        "notes": [
-            "photons are counted on the whole pixel area pitch² (EMVA 1288), so η includes the fill factor, "
-            "the microlens and the acceptance-angle loss for the f-number of the light source",
-            "saturation_capacity_e is EMVA's (the step of maximal temporal variance); it lies a few σ below the "
-            "clip level, which saturation_capacity_plateau_e gives",
-            "built_with: the sensor's own parameters in EMVA terms; relative_error = (measured − built)/built",
-        ],
-    }
-    return _json_ready(result)
 
 
-def _json_ready(obj):
-    if isinstance(obj, dict):
-        return {k: _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_ready(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 # ---------------------------------------------------------------- plot
-def plot_png(result: dict) -> bytes:
-    """PNG: the photon-transfer curve (σy² − σy.dark² against μy − μy.dark, with the fit K and the
-    saturation point) and the SNR curve (against μp, log–log, with the EMVA model) of every channel."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(11, 4.5), dpi=100)
-    FigureCanvasAgg(fig)
-    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    colours = {"R": "tab:red", "G": "tab:green", "B": "tab:blue"}
-    for i, ch in enumerate(result["channels"]):
-        col = colours.get(ch["channel"], f"C{i}")
-        pt, f = ch["photon_transfer"], ch["figures"]
-        mu_p = np.array(pt["mu_p_photons"])
-        x = np.array(pt["mean_dn"]) - pt["dark_mean_dn"]
-        y = np.array(pt["variance_dn2"]) - pt["dark_variance_dn2"]
-        K = f["system_gain_dn_per_e"]
-        lab = f"{ch['channel']} @ {ch['wavelength_nm']:g} nm"
-        ax1.plot(x, y, ".", color=col, ms=4, label=f"{lab}: data")
-        i0, i1 = pt["fit_indices"]
-        xf = np.array([0.0, x[i1]])
-        ax1.plot(xf, K * xf, "-", color=col, lw=1, label=f"fit K = {K:.4g} DN/e⁻")
-        s = pt["saturation_index"]
-        ax1.plot([x[s]], [y[s]], "o", mfc="none", color=col, ms=9, label="saturation")
-        sig = np.sqrt(np.maximum(np.array(pt["variance_dn2"]), 1e-300))
-        good = (mu_p > 0) & (x > 0) & (np.arange(mu_p.size) <= s)  # beyond saturation SNR is meaningless
-        ax2.loglog(mu_p[good], x[good] / sig[good], ".", color=col, ms=4, label=f"{lab}: measured")
-        eta, sd = f["quantum_efficiency"], f["temporal_dark_noise_e"]
-        mp = np.logspace(math.log10(max(mu_p[good].min(), 1e-3)), math.log10(f["saturation_irradiation_photons"]), 200)
-        snr = eta * mp / np.sqrt(sd ** 2 + QUANTIZATION_VAR_DN2 / K ** 2 + eta * mp)
-        ax2.loglog(mp, snr, "-", color=col, lw=1, label=f"model η = {eta:.3g}, σd = {sd:.3g} e⁻")
-    ax1.set_xlabel("μy − μy.dark [DN]")
-    ax1.set_ylabel("σ²y − σ²y.dark [DN²]")
-    ax1.set_title("Photon transfer (EMVA 1288)")
-    ax1.legend(fontsize=7)
-    ax1.grid(alpha=0.3)
-    ax2.set_xlabel("μp [photons/pixel]")
-    ax2.set_ylabel("SNR")
-    ax2.set_title("Signal-to-noise ratio")
-    ax2.legend(fontsize=7)
-    ax2.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return buf.getvalue()

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from service.scenes import SceneWrapper
+from service.engine.scenes import SceneWrapper
 
 # Curcio et al. 1990, mean of the nasal, temporal, superior and inferior meridians (cones/mm²)
 CURCIO_ECC_MM = np.array([0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 2.0, 3.0, 4.0, 5.0,
@@ -297,20 +297,20 @@ ECC_BANDS_DEG = (0.0, 1.0, 3.0, 6.0)
 
 
 def _fundamentals(name):
-    from service.spectra import cmfs
+    from service.engine.spectra import cmfs
 
     return cmfs(name)
 
 
 def cone_quantal_efficiencies(blend: float = 0.0):
-    """η_c(λ) for L, M, S at the cornea: isomerizations per incident photon (service.spectra.Spectrum).
+    """η_c(λ) for L, M, S at the cornea: isomerizations per incident photon (service.engine.spectra.Spectrum).
 
     Stockman & Sharpe (2000) cone fundamentals (colour-science; energy units, lens and macular
     pigment included) turned into quantal units (÷ λ), peak-normalised, times the peak efficiency
     0.667 × (1 − 10^(−OD)).  ``blend`` ∈ [0, 1] mixes log-linearly from the 2° (0) to the 10° (1)
     fundamentals, which stands for the fall of macular and photopigment density with eccentricity.
     """
-    from service.spectra import Spectrum
+    from service.engine.spectra import Spectrum
 
     two = _fundamentals("Stockman & Sharpe 2 Degree Cone Fundamentals")
     ten = _fundamentals("Stockman & Sharpe 10 Degree Cone Fundamentals") if blend > 0 else two
@@ -347,7 +347,7 @@ class PigmentComponents:
     macular_falloff_deg: float = 1.5
 
     def curves(self, ecc_deg: float):
-        from service.spectra import Spectrum
+        from service.engine.spectra import Spectrum
 
         out = []
         mac_scale = math.exp(-ecc_deg / self.macular_falloff_deg) if self.macular_falloff_deg > 0 else 0.0
@@ -490,7 +490,7 @@ class Retina:
     components: PigmentComponents | None = None
 
     def photosites(self):
-        from service.photosites import DiskAperture, GaussianAperture, PointPhotosites
+        from service.engine.photosites import DiskAperture, GaussianAperture, PointPhotosites
 
         d = self.mosaic.aperture_diameter_m
         ap = GaussianAperture(0.204 * d) if self.aperture == "gaussian" else DiskAperture(d)
@@ -522,10 +522,10 @@ class Retina:
 
 # ---------------------------------------------------------------- the mosaic as a sampling pattern
 def mosaic_power_spectrum(mosaic: ConeMosaic, f_max: int | None = None, limits=None):
-    """Periodogram of the cone positions (service.analysis.power_spectrum), the mosaic mapped into the unit
+    """Periodogram of the cone positions (service.engine.analysis.power_spectrum), the mosaic mapped into the unit
     square by its larger extent; frequencies are returned in cycles per unit and, with ``cycles_per_mm``,
     per retinal mm.  A disordered (Yellott) mosaic shows a ring at its mean spacing and no lattice spikes."""
-    from service.analysis import power_spectrum
+    from service.engine.analysis import power_spectrum
 
     x, y = mosaic.x_m * 1e3, mosaic.y_m * 1e3
     x0, y0 = x.min(), y.min()
@@ -535,35 +535,3 @@ def mosaic_power_spectrum(mosaic: ConeMosaic, f_max: int | None = None, limits=N
     return spec, span
 
 
-def mosaic_figure_png(mosaic: ConeMosaic, spectrum, span_mm: float) -> bytes:
-    """PNG: the mosaic (apertures coloured by type) beside its radially averaged power spectrum."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .retina_output import mosaic_picture
-
-    cones = {"x_m": mosaic.x_m, "y_m": mosaic.y_m, "type": mosaic.types, "aperture_diameter_m": mosaic.aperture_diameter_m}
-    fig, ax = plt.subplots(1, 3, figsize=(13, 4.2))
-    ax[0].imshow(np.clip(mosaic_picture(cones, np.ones(mosaic.count)), 0, 1))
-    ax[0].set_title(f"{mosaic.count} cones (L red, M green, S blue)")
-    ax[0].axis("off")
-    img = np.log10(np.maximum(np.asarray(spectrum.image), 1e-3))
-    f = spectrum.f_max / span_mm
-    ax[1].imshow(img, extent=[-f, f, -f, f], origin="lower", cmap="magma")
-    ax[1].set_title("log₁₀ periodogram")
-    ax[1].set_xlabel("cycles/mm")
-    k = np.asarray(spectrum.frequencies) / span_mm
-    ax[2].plot(k[1:], np.asarray(spectrum.radial_mean)[1:])
-    ax[2].axhline(1.0, color="grey", lw=0.5)
-    ax[2].set_xlabel("cycles/mm on the retina")
-    ax[2].set_ylabel("radial mean power")
-    ax[2].set_title("radially averaged")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
-    plt.close(fig)
-    return buf.getvalue()

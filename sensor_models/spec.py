@@ -24,8 +24,8 @@ MAX_CFA_PERIOD = 16
 
 
 class Spec(BaseModel):
-    """Same configuration as service.spec.Spec (unknown fields and NaN/Inf refused); defined here so that
-    this module can be imported before service.spec, which imports it."""
+    """Same configuration as service.app.requests.Spec (unknown fields and NaN/Inf refused); defined here so that
+    this module can be imported before service.app.requests, which imports it."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 

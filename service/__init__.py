@@ -1,21 +1,17 @@
-"""Sensorium simulation engine.
+"""Sensorium: physical simulation of imagers and displays.
 
-The Python API is :func:`service.engine.capture` and :func:`service.engine.display`;
-the HTTP layer in ``api/`` and the CLI (``python -m service``) both call them.
+The Python API is :func:`capture` and :func:`display` (from :mod:`service.app`); the HTTP layer in
+``api/`` and the command line (``python -m service``) call the same functions.  Layers, top to bottom:
+``service.app`` → ``sensor_models`` / ``display_models`` / ``service.scenes3d`` → ``service.engine``.
 """
 
 __all__ = ["capture", "display"]
 
 
-def capture(request, limits=None):
-    """Simulate a capture; see :func:`service.engine.capture`."""
-    from .engine import capture as _capture
+def __getattr__(name: str):
+    # lazy, so that importing the engine layer does not import the application layer above it
+    if name in __all__:
+        from service import app
 
-    return _capture(request, limits)
-
-
-def display(request, limits=None):
-    """Simulate a displayed image; see :func:`service.engine.display`."""
-    from .engine import display as _display
-
-    return _display(request, limits)
+        return getattr(app, name)
+    raise AttributeError(f"module 'service' has no attribute {name!r}")

@@ -13,7 +13,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from api.app import create_app
-from service.config import Limits
+from service.engine.limits import Limits
 
 # Small, fast request bodies (deep-copied by the fixtures so tests may mutate them).
 CAPTURE_BODY = {

@@ -1,14 +1,15 @@
-"""service.analysis: periodograms against the lecture's theory, filter descriptions, aliasing split."""
+"""service.engine.analysis: periodograms against the lecture's theory, filter descriptions, aliasing split."""
 
 import math
 
 import numpy as np
 import pytest
 
-from service import analysis as A
-from service.config import Limits
-from service.errors import InputError, LimitError
-from service.filters import make_filter
+from service.app.plots import aliasing_figure_png
+from service.engine import analysis as A
+from service.engine.limits import Limits
+from service.engine.errors import InputError, LimitError
+from service.engine.filters import make_filter
 
 
 # ------------------------------------------------------------------ periodogram
@@ -173,5 +174,5 @@ def test_aliasing_errors_and_limits():
     assert e.value.field == "filter.params.C"
     with pytest.raises(InputError):
         A.zone_plate_aliasing(k=0.01, relative_frequency=1.0)
-    png = A.aliasing_figure_png(A.zone_plate_aliasing(relative_frequency=2.0, sample_grid=(32, 32), output_grid=(64, 64)))
+    png = aliasing_figure_png(A.zone_plate_aliasing(relative_frequency=2.0, sample_grid=(32, 32), output_grid=(64, 64)))
     assert png[:8] == b"\x89PNG\r\n\x1a\n"

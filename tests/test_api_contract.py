@@ -241,7 +241,7 @@ def test_capture_exr_matches_json(client, capture_body, assert_ok, tmp_path):
 
 
 def test_capture_exr_header_request_has_defaults_filled(client, capture_body, assert_ok, tmp_path):
-    from service.spec import CaptureRequest
+    from service.app.requests import CaptureRequest
 
     body = capture_body()
     r = assert_ok(client.post("/v1/captures?format=exr", json=body), "image/x-exr")

@@ -15,7 +15,7 @@ import numpy as np
 import OpenEXR
 import pytest
 
-from service.config import Limits
+from service.engine.limits import Limits
 
 JSON = {"content-type": "application/json"}
 
@@ -296,7 +296,7 @@ def _internal_problem(r):
 
 def test_engine_crash_from_invalid_limits_is_500_problem(make_client, capture_body):
     """An invalid internal setting (a limit that is not a number) crashes the engine: 500, no traceback."""
-    c = make_client(Limits(max_photosites=None))
+    c = make_client(Limits.model_construct(max_photosites=None))  # bypasses validation, as a bug would
     body = _internal_problem(c.post("/v1/captures", json=capture_body()))
     assert "NoneType" not in json.dumps(body)  # the exception text is not echoed
 

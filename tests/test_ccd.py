@@ -4,9 +4,7 @@ import numpy as np
 import pytest
 
 from sensor_models.ccd import CCD, Electronics, poisson
-from service import engine
-
-
+from service import app as engine
 def _sensor(**kw):
     base = dict(rows=100, columns=100, pitch_m=5e-6, read_noise_e=0.0, conversion_gain_dn_per_e=1.0,
                 offset_dn=0.0, bit_depth=32, full_well_e=1e12)
@@ -91,7 +89,7 @@ from scipy.constants import h as H_J_S  # noqa: E402
 
 from sensor_models.ccd import BAYER, from_spec  # noqa: E402
 from sensor_models.spec import QE_PRESETS, CCDSensor  # noqa: E402
-from service.spectra import colour_science, flat  # noqa: E402
+from service.engine.spectra import colour_science, flat  # noqa: E402
 
 FLAT_RGB = (("R", flat((600.0, 700.0), 0.2, "R")), ("G", flat((500.0, 600.0), 0.5, "G")),
             ("B", flat((400.0, 500.0), 0.3, "B")))

@@ -11,8 +11,7 @@ from scipy.stats import norm
 from sensor_models.ccd import CCD, Electronics, bloom_columns, from_spec
 from sensor_models.presets import PRESET_NAMES
 from sensor_models.spec import CCDSensor
-from service import engine
-
+from service import app as engine
 OFF = Electronics(shot_noise=False, dark_current=False, prnu=False, dsnu=False, full_well=False, blooming=False,
                   read_noise=False, quantization=False)
 

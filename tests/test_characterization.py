@@ -11,16 +11,18 @@ import pytest
 from scipy.optimize import minimize_scalar
 from scipy.stats import norm
 
+from service.app.characterize import characterize
+from service.app.plots import characterization_figure_png
 from sensor_models import characterization as ch
 from sensor_models.ccd import from_spec
 from sensor_models.presets import PRESET_NAMES
 from sensor_models.spec import CCDSensor
-from service.errors import InputError
+from service.engine.errors import InputError
 
 
 @pytest.fixture(scope="module")
 def results():
-    return {name: ch.characterize({"sensor": {"preset": name}, "seed": 1}) for name in PRESET_NAMES}
+    return {name: characterize({"sensor": {"preset": name}, "seed": 1}) for name in PRESET_NAMES}
 
 
 # ---------------------------------------------------------------- recovery of the built parameters
@@ -148,34 +150,34 @@ def test_microlens_and_acceptance_enter_the_measured_qe():
     sensor = {"kind": "ccd", "rows": 64, "columns": 64, "quantum_efficiency": 0.7, "fill_factor": 0.5,
               "microlens": {"efficiency": 0.6, "acceptance_half_angle_deg": 3.0}, "read_noise_e": 3.0,
               "full_well_e": 30000, "conversion_gain_dn_per_e": 0.1, "offset_dn": 20}
-    res = ch.characterize({"sensor": sensor, "steps": 30, "refine_steps": 0, "spatial_frames": 4})
+    res = characterize({"sensor": sensor, "steps": 30, "refine_steps": 0, "spatial_frames": 4})
     expected = 0.7 * (0.5 + 0.6 * 0.5) * min(1.0, math.sin(math.radians(3.0)) ** 2 * (1 + 4 * 64))
     assert res["channels"][0]["figures"]["quantum_efficiency"] == pytest.approx(expected, rel=0.02)
 
 
 def test_same_request_and_seed_give_the_same_bytes():
     req = {"sensor": {"preset": "imx174"}, "roi_rows": 48, "roi_columns": 48, "seed": 9, "steps": 20}
-    a, b = ch.characterize(req), ch.characterize(req)
+    a, b = characterize(req), characterize(req)
     assert json.dumps(a) == json.dumps(b)
-    assert ch.plot_png(a) == ch.plot_png(b)
-    c = ch.characterize({**req, "seed": 10})
+    assert characterization_figure_png(a) == characterization_figure_png(b)
+    c = characterize({**req, "seed": 10})
     assert json.dumps(a) != json.dumps(c)
 
 
 def test_png_plot_is_a_png():
     from PIL import Image
 
-    res = ch.characterize({"sensor": {"preset": "imx363"}, "roi_rows": 32, "roi_columns": 32, "steps": 20,
+    res = characterize({"sensor": {"preset": "imx363"}, "roi_rows": 32, "roi_columns": 32, "steps": 20,
                            "channels": ["G", "B"]})
-    im = Image.open(io.BytesIO(ch.plot_png(res)))
+    im = Image.open(io.BytesIO(characterization_figure_png(res)))
     assert im.format == "PNG" and im.size == (1100, 450)
     assert [c["channel"] for c in res["channels"]] == ["G", "B"]
 
 
 def test_a_wavelength_without_response_is_refused():
     with pytest.raises(InputError) as exc:
-        ch.characterize({"sensor": {"kind": "ccd"}, "wavelength_nm": 900.0})
+        characterize({"sensor": {"kind": "ccd"}, "wavelength_nm": 900.0})
     assert exc.value.field == "wavelength_nm"
     with pytest.raises(InputError) as exc:
-        ch.characterize({"sensor": {"kind": "ccd"}, "channels": ["R"]})
+        characterize({"sensor": {"kind": "ccd"}, "channels": ["R"]})
     assert exc.value.field == "channels"

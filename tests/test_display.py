@@ -5,9 +5,7 @@ import pytest
 
 from display_models.colour_model import decode, rgb_to_xyz_matrix
 from display_models.sample_and_hold import SampleAndHold
-from service import engine
-
-
+from service import app as engine
 def _srgb_decode(v):
     v = np.asarray(v, dtype=float)
     return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
@@ -92,7 +90,7 @@ def test_monte_carlo_display_within_error_of_exact(ff):
 def test_rgb_image_and_black_pixels():
     values = [[[255, 0, 0], [0, 0, 0]], [[0, 255, 0], [255, 255, 255]]]
     r = engine.display({**_request(values, 1.0, 2), "image": {"values": values, "dtype": "uint8"}})
-    xyz = r.extra["xyz"][0]
+    xyz = r.xyz
     m = rgb_to_xyz_matrix("sRGB") * 120.0
     np.testing.assert_allclose(xyz[0, 0], m[:, 0], rtol=1e-12)  # red primary
     np.testing.assert_array_equal(xyz[0, 2:], 0.0)               # black pixel emits nothing

@@ -14,7 +14,7 @@ import OpenEXR
 import pytest
 from PIL import Image
 
-from service.config import Limits
+from service.engine.limits import Limits
 
 IMG = {"values": [[0, 128, 255], [255, 64, 10]], "dtype": "uint8"}
 

@@ -21,8 +21,7 @@ from display_models.masks import ApertureGrille, ShadowMask
 from display_models.sample_and_hold import SampleAndHold, zero_order_hold, zoh_frequency_response, zoh_magnitude
 from display_models.subpixel import SubpixelPanel
 from display_models.timing import HoldTiming, PhosphorResponse
-from service import engine
-
+from service import app as engine
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     import colour
@@ -137,7 +136,7 @@ def test_ambient_reflection_luminance_and_chromaticity():
     assert xyz[1] == pytest.approx(0.02 * 200.0 / math.pi, rel=1e-12)        # Lambertian: L = ρE/π
     assert xyz[0] / xyz.sum() == pytest.approx(0.3127, abs=2e-4)
     assert xyz[1] / xyz.sum() == pytest.approx(0.3290, abs=2e-4)
-    from service.spectra import Spectrum
+    from service.engine.spectra import Spectrum
 
     half = cm.ambient_reflection("D65", 200.0, Spectrum(np.array([300.0, 900.0]), np.array([0.01, 0.01])))
     assert cm.xyz_of(half)[1] == pytest.approx(0.5 * xyz[1], rel=1e-9)
@@ -527,7 +526,7 @@ def test_filter_display_response_is_the_filter_frequency_response(name, params):
     """A sampled cosine on the ideal display: the emitted light's component at f is H(f)·amplitude, with H
     from service.filters' own frequency response (a quadrature of h), measured over whole periods away from
     the panel edges (the post-aliased replicas at n ± f are orthogonal there)."""
-    from service.filters import make_filter
+    from service.engine.filters import make_filter
 
     b = _basis()
     n = 128

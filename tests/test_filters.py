@@ -1,4 +1,4 @@
-"""Tests for service.filters (reconstruction filters)."""
+"""Tests for service.engine.filters (reconstruction filters)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from scipy import fft as sfft
 from scipy import special
 
-from service.filters import (
+from service.engine.filters import (
     FILTER_NAMES,
     Box,
     Filter,

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.constants import c as C_LIGHT, h as H_PLANCK
 
-from service import engine
-from service.optics import Pinhole, ThinLens, concentric_disk, disk_irradiance_factor
-from service.shutter import Shutter, _trapezoid_inverse_cdf, flicker_exposure_factor
-from service.spectra import Spectrum, cmfs, flat, illuminant, integrate_product
-from service.imaging import AiryPSF
+from service import app as engine
+from service.engine.optics import Pinhole, ThinLens, concentric_disk, disk_irradiance_factor
+from service.engine.shutter import Shutter, _trapezoid_inverse_cdf, flicker_exposure_factor
+from service.engine.spectra import Spectrum, cmfs, flat, illuminant, integrate_product
+from service.engine.imaging import AiryPSF
 
 
 def cap(scene, rows=16, columns=16, pitch=5e-6, optics=None, spp=16, sampler="jittered", quantity="filtered_radiance",
@@ -186,7 +186,7 @@ def test_flicker_factor_limits():
 
 # ---------------------------------------------------------------- spectrum
 def test_product_integral_reproduces_colour_sd_to_xyz():
-    from service.spectra import colour_science
+    from service.engine.spectra import colour_science
 
     colour = colour_science()
     sd = colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"]["dark skin"]
@@ -227,8 +227,8 @@ def test_laser_line_scene_electrons_exact_with_and_without_planner(planner):
 
 
 def test_blackbody_luminance_scaling():
-    from service.engine import build_spectrum
-    from service.spec import BlackbodySpectrum
+    from service.app.build import build_spectrum
+    from service.app.requests import BlackbodySpectrum
 
     spd = build_spectrum(BlackbodySpectrum(kind="blackbody", temperature_k=3000, luminance_cd_m2=250.0))
     assert 683.0 * integrate_product(spd, cmfs()[1]) == pytest.approx(250.0, rel=1e-12)
@@ -237,8 +237,8 @@ def test_blackbody_luminance_scaling():
 def test_spectral_scene_filtered_radiance_is_the_q_weighted_mean():
     scene = {"kind": "uniform", "radiance": 2.0, "spectrum": {"kind": "illuminant", "name": "A", "luminance_cd_m2": 10}}
     r = cap(scene, rows=2, columns=2)
-    from service.engine import build_spectrum
-    from service.spec import IlluminantSpectrum
+    from service.app.build import build_spectrum
+    from service.app.requests import IlluminantSpectrum
 
     spd = build_spectrum(IlluminantSpectrum(kind="illuminant", name="A", luminance_cd_m2=10))
     q = flat((400, 700), 0.6)

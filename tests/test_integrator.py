@@ -5,12 +5,12 @@ import pytest
 from scipy import stats
 
 from exact import fresnel_box_mean_sin, grey_photons, pixel_boxes
-from service import engine
-from service.config import Limits
-from service.integrator import integrate
-from service.photosites import BoxAperture, GridPhotosites
-from service.samplers import SAMPLER_NAMES, make_sampler
-from service.scenes import ZonePlate
+from service import app as engine
+from service.engine.limits import Limits
+from service.engine.integrator import integrate
+from service.engine.photosites import BoxAperture, GridPhotosites
+from service.engine.samplers import SAMPLER_NAMES, make_sampler
+from service.engine.scenes import ZonePlate
 
 RANDOMISED = [n for n in SAMPLER_NAMES if n != "grid"]
 

@@ -20,9 +20,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service import capture
-from service import mitsuba_scene as ms
-from service.config import Limits
-from service.spec import CameraSpec, MitsubaScene
+from service.scenes3d import mitsuba_scene as ms
+from service.engine.limits import Limits
+from service.app.requests import CameraSpec, MitsubaScene
 
 ROOT = Path(__file__).resolve().parent.parent
 SCALAR = ms.renderer().variant == ms.SCALAR_VARIANT
@@ -75,7 +75,7 @@ def test_cornell_box_agrees_with_mitsubas_own_perspective_render():
     assert r.plan["renderer"]["variant"] == ms.renderer().variant
 
     mi = ms._mi()
-    from service.engine import build_ccd
+    from service.app.build import build_ccd
     from sensor_models.spec import CCDSensor
 
     q = build_ccd(CCDSensor.model_validate({"kind": "ccd"})).quantum_efficiency_curves()[0]
@@ -158,7 +158,7 @@ def test_flat_emitter_returns_its_spectral_table_exactly():
     np.testing.assert_allclose(L, np.interp(lam, w, v), rtol=2e-6, atol=1e-6)
 
     # capture: long focal length (cos⁴ = 1 to 1e-9), only the wavelength integral is sampled
-    from service.spectra import Spectrum, integrate_product
+    from service.engine.spectra import Spectrum, integrate_product
 
     q = Spectrum(np.array([400.0, 700.0]), np.array([0.6, 0.6]))
     exact = integrate_product(q, Spectrum(w, v), photon=True) / integrate_product(q, photon=True)
@@ -375,8 +375,7 @@ def test_mitsuba_messages_do_not_show_host_paths(client):
     assert r.status_code == 422
     msg = r.json()["detail"][0]["message"]
     assert "invalid vertex" in msg and aid in msg
-    from service import assets
-
+    from service.scenes3d import assets
     assert assets.asset_dir() not in msg and "/" not in msg.replace(aid, "")
 
 
@@ -417,7 +416,7 @@ def test_scene_sensor_gives_the_pose_and_its_film_is_never_allocated():
 
 # ---------------------------------------------------------------- endpoints
 def test_scenes_endpoint_lists_the_builtins(client):
-    from service.spec import MITSUBA_BUILTINS
+    from service.app.requests import MITSUBA_BUILTINS
 
     assert set(MITSUBA_BUILTINS) == set(ms.BUILTINS)
     r = client.get("/v1/scenes")

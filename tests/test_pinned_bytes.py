@@ -8,9 +8,11 @@ import json
 
 import pytest
 
-from service import capture, display
-from service.codecs import encode
-from service.config import Limits
+from service import capture
+
+from service import display
+from service.app.codecs import encode
+from service.engine.limits import Limits
 
 REQUESTS = {
     "ccd_zone_plate": (capture, {

@@ -1,4 +1,4 @@
-"""Poisson-disk generators (service.poisson): minimum distance, maximality, density, blue noise."""
+"""Poisson-disk generators (service.engine.poisson): minimum distance, maximality, density, blue noise."""
 
 import math
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from service.analysis import power_spectrum
-from service.errors import InputError
-from service.poisson import PACKING_FRACTION, poisson_disk_points
+from service.engine.analysis import power_spectrum
+from service.engine.errors import InputError
+from service.engine.poisson import PACKING_FRACTION, poisson_disk_points
 
 RSA_JAMMING = 0.547069  # random sequential adsorption of disks (Hinrichsen, Feder & Jøssang 1986)
 
@@ -114,7 +114,7 @@ def test_cells_method_has_no_spectral_spikes_unlike_fixed_phase_order():
     """Beyond the ring a Poisson-disk periodogram is close to white: bins are roughly exponential, so the
     largest of n bins is about ln(n) × their mean.  Random cell order ("cells") stays near that; the fixed
     3 × 3 phase order of "parallel" leaves isolated spikes many times higher."""
-    from service.config import Limits
+    from service.engine.limits import Limits
 
     def peak_ratio(method):
         res = poisson_disk_points(count=6000, seed=3, method=method)

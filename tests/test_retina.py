@@ -9,8 +9,8 @@ from scipy.spatial import cKDTree
 
 from sensor_models.retina import (EyePath, WestheimerPSF, cone_density_mm2, deg_to_mm, expected_cone_count,
                                   generate_mosaic, hex_spacing_mm, mm_to_deg)
-from service import engine
-from service.scenes import Grating
+from service import app as engine
+from service.engine.scenes import Grating
 
 
 def test_watson_conversion_and_inverse():
@@ -78,14 +78,14 @@ def test_mosaic_is_reproducible_and_seed_dependent():
 
 
 def test_uniform_field_excitation_equals_the_photon_count():
-    from service.spectra import cmfs
+    from service.engine.spectra import cmfs
 
     L, T, pupil = 0.02, 0.05, 3e-3
     r = engine.capture({"scene": {"kind": "uniform", "radiance": L},
                         "sensor": {"kind": "retina", "field_deg": [0.2, 0.2], "eccentricity_dependent_spectra": False,
                                    "integration_time_s": T, "pupil_diameter_m": pupil},
                         "output_quantity": "isomerizations"})
-    cones = r.extra["cones"]
+    cones = r.cones
     # independent: Stockman–Sharpe 2° fundamentals → quantal, peak-normalised, × 0.667 (1 − 10^−OD)
     fund = cmfs("Stockman & Sharpe 2 Degree Cone Fundamentals")
     f = 0.268e-3 / (math.pi / 180)
@@ -171,8 +171,8 @@ def test_bad_retina_requests_name_the_field(sensor, field):
 
 
 def test_cone_count_limit_is_checked_before_generating():
-    from service.config import Limits
-    from service.errors import LimitError
+    from service.engine.limits import Limits
+    from service.engine.errors import LimitError
 
     with pytest.raises(LimitError) as exc:
         engine.capture({"scene": {"kind": "uniform"}, "sensor": {"kind": "retina", "field_deg": [20.0, 20.0]}},
@@ -183,7 +183,7 @@ def test_cone_count_limit_is_checked_before_generating():
 def test_cone_table_in_json_and_exr():
     import json
 
-    from service.codecs import encode
+    from service.app.codecs import encode
 
     r = engine.capture({"scene": {"kind": "uniform", "radiance": 0.01},
                         "sensor": {"kind": "retina", "field_deg": [0.1, 0.1]}, "output_quantity": "isomerizations"})
@@ -195,7 +195,7 @@ def test_cone_table_in_json_and_exr():
 
 def test_pigment_components_give_the_stated_product_and_macular_falloff():
     from sensor_models.retina import PigmentComponents, Retina
-    from service.spectra import Spectrum
+    from service.engine.spectra import Spectrum
 
     w = np.linspace(380, 720, 35)
     ab = [Spectrum(w, np.exp(-0.5 * ((w - p) / 40) ** 2)) for p in (565, 535, 440)]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from service.samplers import BLOCK, SAMPLER_NAMES, block_draw, grid_factors, make_sampler, periodic_poisson_disk
+from service.engine.samplers import BLOCK, SAMPLER_NAMES, block_draw, grid_factors, make_sampler, periodic_poisson_disk
 
 
 @pytest.mark.parametrize("name", SAMPLER_NAMES)

@@ -5,11 +5,11 @@ import pytest
 from scipy import stats
 
 from exact import fresnel_box_mean_sin, pixel_boxes
-from service.integrator import integrate
-from service.photosites import BoxAperture, GridPhotosites
-from service.samplers import (grid_factors, laine_karras_permutation, make_sampler, nested_uniform_scramble,
+from service.engine.integrator import integrate
+from service.engine.photosites import BoxAperture, GridPhotosites
+from service.engine.samplers import (grid_factors, laine_karras_permutation, make_sampler, nested_uniform_scramble,
                               reverse_bits32)
-from service.scenes import ZonePlate
+from service.engine.scenes import ZonePlate
 
 
 def test_reverse_bits_matches_string_reversal():

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from service.config import Limits
+from service.engine.limits import Limits
 
 
 def test_jittered_pattern_and_spectrum(client, assert_ok):

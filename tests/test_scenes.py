@@ -7,7 +7,7 @@ import pytest
 from scipy import integrate
 from scipy.special import fresnel
 
-from service.scenes import Checkerboard, SlantedEdge, Uniform, ZonePlate, _mean_ramp
+from service.engine.scenes import Checkerboard, SlantedEdge, Uniform, ZonePlate, _mean_ramp
 
 
 def fresnel_box_sin(k, x0, x1, y0, y1):

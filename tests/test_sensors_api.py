@@ -120,7 +120,7 @@ def test_characterize_a_colour_channel_and_bad_requests(client, assert_ok, asser
 
 
 def test_characterization_cost_is_refused_before_simulating(make_client, assert_problem):
-    from service.config import Limits
+    from service.engine.limits import Limits
 
     c = make_client(Limits(max_samples=100_000))
     r = c.post("/v1/sensors/characterize", json={"sensor": {"preset": "imx363"}})  # 256² × ~300 × 3

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from fastapi.testclient import TestClient
 
-from service.config import DEFAULT_HOST, DEFAULT_PORT
+from service.app.settings import DEFAULT_HOST, DEFAULT_PORT
 
 ROOT = Path(__file__).resolve().parent.parent
 

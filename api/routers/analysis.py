@@ -8,8 +8,9 @@ from typing import Literal
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import JSONResponse, Response
 
-from service import analysis
-from service.errors import LimitError
+from service.app import plots
+from service.engine import analysis
+from service.engine.errors import LimitError
 
 from ..schemas_sampling import AliasingRequest, AliasingResponse
 from .simulate import _ERRORS
@@ -34,7 +35,7 @@ def aliasing(body: AliasingRequest, request: Request,
                                            filter_name=body.filter.name, filter_params=body.filter.params,
                                            amplitude=zp.amplitude, limits=limits)
         if format == "png":
-            return Response(analysis.aliasing_figure_png(res), media_type="image/png")
+            return Response(plots.aliasing_figure_png(res), media_type="image/png")
     filt = {k2: (v if not isinstance(v, float) or math.isfinite(v) else None) for k2, v in res.filter.items()}
     return JSONResponse({
         "energies": res.energies, "sample_grid": list(res.sample_grid), "output_grid": list(res.output_grid),

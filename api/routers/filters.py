@@ -5,8 +5,9 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse, Response
 
-from service import analysis
-from service.errors import InputError
+from service.app import plots
+from service.engine import analysis
+from service.engine.errors import InputError
 
 from ..schemas_sampling import FilterDescription, FilterList
 from .simulate import _ERRORS
@@ -45,6 +46,6 @@ def get_filter(name: str, request: Request) -> Response:
         (control if key in _CONTROL else params)[key] = value
     desc = analysis.describe_filter(name, params, **control)
     if fmt == "png":
-        return Response(analysis.filter_figure_png(desc), media_type="image/png")
+        return Response(plots.filter_figure_png(desc), media_type="image/png")
     body = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in desc.items()}
     return JSONResponse(body)

@@ -2,6 +2,8 @@
 
 from fastapi import APIRouter
 
+from service.app.settings import VERSION
+
 from ..schemas import HealthResponse
 
 router = APIRouter(prefix="/v1")
@@ -9,10 +11,4 @@ router = APIRouter(prefix="/v1")
 
 @router.get("/health", response_model=HealthResponse, summary="Liveness")
 def health() -> HealthResponse:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        v = version("sensorium")
-    except PackageNotFoundError:  # running from a source tree
-        v = "0+unknown"
-    return HealthResponse(status="ok", version=v)
+    return HealthResponse(status="ok", version=VERSION)

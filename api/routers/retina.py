@@ -9,7 +9,7 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import Field
 
 from sensor_models.spec_retina import RetinaSensor
-from service.errors import InputError, LimitError
+from service.engine.errors import InputError, LimitError
 
 from .simulate import _ERRORS
 
@@ -26,7 +26,8 @@ def mosaic(body: MosaicRequest, request: Request,
            format: Literal["json", "png"] = Query("json", description="json, or png (mosaic and spectrum)")) -> Response:
     """The mosaic of a retina sensor definition: cone positions (metres on the retina), types, apertures, and
     the periodogram of the positions (a ring without lattice spikes where the mosaic is disordered)."""
-    from sensor_models.retina import expected_cone_count, generate_mosaic, mosaic_figure_png, mosaic_power_spectrum
+    from sensor_models.retina import expected_cone_count, generate_mosaic, mosaic_power_spectrum
+    from service.app.plots import mosaic_figure_png
     from sensor_models.retina_output import TYPE_NAMES
 
     limits = request.app.state.limits

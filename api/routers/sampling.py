@@ -7,8 +7,9 @@ from typing import Literal
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import JSONResponse, Response
 
-from service import analysis
-from service.errors import LimitError
+from service.app import plots
+from service.engine import analysis
+from service.engine.errors import LimitError
 
 from ..schemas_sampling import PatternRequest, PatternResponse
 from .simulate import _ERRORS
@@ -26,7 +27,7 @@ def pattern(body: PatternRequest, request: Request,
                                         method=body.method, radius=body.radius, limits=limits)
         spec = analysis.power_spectrum(pat.points, body.f_max, limits=limits)
         if format == "png":
-            return Response(analysis.pattern_figure_png(pat, spec), media_type="image/png")
+            return Response(plots.pattern_figure_png(pat, spec), media_type="image/png")
     n = len(pat.points)
     if body.include_points and 2 * n > limits.max_json_values:
         raise LimitError("count", f"{2 * n} coordinates exceed the JSON limit of {limits.max_json_values}; "

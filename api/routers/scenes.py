@@ -9,8 +9,8 @@ from typing import Literal, Optional
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
 
-from service import assets
-from service.errors import LimitError
+from service.scenes3d import assets
+from service.engine.errors import LimitError
 
 from ..schemas import ErrorResponse
 
@@ -31,7 +31,7 @@ def _json(obj, started: float, status: int = 200) -> Response:
 def _scene_kinds() -> list[str]:
     import typing
 
-    from service.spec import SceneSpec
+    from service.app.requests import SceneSpec
 
     return sorted(k for m in typing.get_args(typing.get_args(SceneSpec)[0])
                   for k in typing.get_args(m.model_fields["kind"].annotation))
@@ -42,8 +42,7 @@ def list_scenes() -> Response:
     """Every scene `kind`, and for 3-D scenes (`kind: "mitsuba"`): the built-in scenes (description,
     default camera, the field of view they are framed for, their scene dictionary), the plugin types a
     scene may use, the asset rules and size limits, and which Mitsuba variant serves them."""
-    from service import mitsuba_scene as ms
-
+    from service.scenes3d import mitsuba_scene as ms
     t0 = time.perf_counter()
     r = ms.renderer()
     return _json({
@@ -67,8 +66,7 @@ def list_scenes() -> Response:
 @router.get("/scenes/{name}", responses=_ERRORS, summary="One built-in 3-D scene")
 def get_scene(name: str) -> Response:
     """A built-in 3-D scene with its scene dictionary (copy it into `scene.scene_dict` to modify it)."""
-    from service import mitsuba_scene as ms
-
+    from service.scenes3d import mitsuba_scene as ms
     t0 = time.perf_counter()
     if name not in ms.BUILTINS:
         raise HTTPException(status_code=404, detail=f"no built-in scene {name!r}; known: {', '.join(ms.BUILTINS)}")

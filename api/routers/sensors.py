@@ -9,7 +9,8 @@ from typing import Literal
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
 
-from sensor_models import characterization
+from service.app import plots
+from service.app.characterize import characterize as run_characterization
 from sensor_models.presets import PRESETS
 
 from ..schemas import ErrorResponse
@@ -79,9 +80,9 @@ def characterize(body: CharacterizationRequest, request: Request,
     PRNU — and return the standard figures, what the sensor was built with, and the photon-transfer data."""
     t0 = time.perf_counter()
     with request.app.state.slots:
-        result = characterization.characterize(body, request.app.state.limits)
+        result = run_characterization(body, request.app.state.limits)
     if format == "png":
-        return Response(content=characterization.plot_png(result), media_type="image/png",
+        return Response(content=plots.characterization_figure_png(result), media_type="image/png",
                         headers={"Content-Disposition": 'inline; filename="characterization.png"',
                                  "X-Sensorium-Timing-s": f"{time.perf_counter() - t0:.6f}"})
     return _json(result, t0)

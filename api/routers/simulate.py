@@ -7,8 +7,9 @@ from typing import Literal
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
-from service import engine
-from service.codecs import MEDIA_TYPES, encode
+from service.app.capture import capture
+from service.app.display import display
+from service.app.codecs import MEDIA_TYPES, encode
 
 from ..schemas import CaptureRequest, CaptureResponse, DisplayRequest, DisplayResponse, ErrorResponse
 
@@ -39,7 +40,7 @@ def create_capture(body: CaptureRequest, request: Request,
     """Image a scene with a sensor: the Monte Carlo imager integral per photosite, its standard error,
     and the sensor chain to the requested quantity."""
     with request.app.state.slots:
-        result = engine.capture(body, request.app.state.limits, output_format=format)
+        result = capture(body, request.app.state.limits, output_format=format)
     return _respond(result, format, "capture")
 
 
@@ -48,5 +49,5 @@ def create_display(body: DisplayRequest, request: Request,
                    format: Format = Query("json", description="json, exr or png")) -> Response:
     """Reconstruct a digital image as a display's continuous emitted light, sampled on an oversampled grid."""
     with request.app.state.slots:
-        result = engine.display(body, request.app.state.limits, output_format=format)
+        result = display(body, request.app.state.limits, output_format=format)
     return _respond(result, format, "display")

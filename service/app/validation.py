@@ -3,6 +3,15 @@
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from service.engine.errors import InputError
+
+__all__ = ["field_error", "validated"]
+
+M = TypeVar("M", bound=BaseModel)
 
 
 @lru_cache(maxsize=1)
@@ -11,9 +20,8 @@ def _union_tags() -> dict[str, set[str]]:
     the tag into locations right after that field: ``scene.<kind>.…``, ``display.<kind>.…``)."""
     import typing
 
-    from display_models.spec import DisplaySpec
-    from service import spec
-
+    from display_models.spec import DisplaySpec  # noqa: PLC0415  (cycle: requests → validation)
+    from service.app import requests as spec  # noqa: PLC0415
     tags: dict[str, set[str]] = {}
     for field, union in (("scene", spec.SceneSpec), ("display", DisplaySpec), ("sensor", spec.SensorSpec)):
         for model in typing.get_args(typing.get_args(union)[0]):
@@ -47,3 +55,14 @@ def field_error(err: dict) -> tuple[str, str]:
     if err.get("type") in ("union_tag_invalid", "union_tag_not_found"):
         field += ".kind"
     return field, err.get("msg", "invalid")
+
+
+def validated(model: type[M], request: Any) -> M:
+    """``request`` as a ``model`` instance: returned as is if it already is one, else validated; the first
+    validation error becomes an :class:`InputError` naming its field."""
+    if isinstance(request, model):
+        return request
+    try:
+        return model.model_validate(request)
+    except ValidationError as exc:
+        raise InputError(*field_error(exc.errors()[0])) from None

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import fft as sfft
 
-from . import filters as _filters
-from .config import Limits
-from .errors import InputError, LimitError
+from service.engine import filters as _filters
+from service.engine.limits import Limits
+from service.engine.errors import InputError, LimitError
 
 # ==================================================================================== spectra
 
@@ -160,15 +160,15 @@ def sampling_pattern(sampler: str, seed: int = 0, count: int | None = None, grid
     ``grid`` = [n_x, n_y] strata for ``grid``, ``jittered`` and ``multijittered`` (the pattern is
     built on exactly that n_x × n_y layout); for the other samplers it only sets N = n_x·n_y.
     ``count`` = N otherwise (the layout of grid-based samplers is then
-    :func:`service.samplers.grid_factors`).  ``poisson_disk`` uses
-    :func:`service.poisson.poisson_disk_points` with ``method`` and ``count`` (a target; the set is
+    :func:`service.engine.samplers.grid_factors`).  ``poisson_disk`` uses
+    :func:`service.engine.poisson.poisson_disk_points` with ``method`` and ``count`` (a target; the set is
     maximal for "parallel", so its size is about ``count``) or ``radius``.
 
     Raises InputError naming ``sampler``, ``count``, ``grid``, ``radius`` or ``method``;
     LimitError when N exceeds ``limits.max_pattern_points``.
     """
-    from . import poisson, samplers
-
+    from service.engine import poisson
+    from service.engine import samplers
     limits = limits or Limits()
     if sampler not in samplers.SAMPLER_NAMES:
         raise InputError("sampler", f"unknown sampler {sampler!r}; expected one of {', '.join(samplers.SAMPLER_NAMES)}")
@@ -230,37 +230,6 @@ def sampling_pattern(sampler: str, seed: int = 0, count: int | None = None, grid
                    grid=(nx, ny) if sampler in ("grid", "jittered", "multijittered") else None)
 
 
-def pattern_figure_png(pattern: Pattern, spectrum: Spectrum) -> bytes:
-    """PNG: the points, the 2-D periodogram (log scale) and its radial mean."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(12, 4), dpi=90)
-    a, b, c = fig.subplots(1, 3)
-    pts = pattern.points
-    a.scatter(pts[:, 0], pts[:, 1], s=max(0.2, 40.0 / math.sqrt(max(1, len(pts)))), c="k", linewidths=0)
-    a.set_xlim(0, 1)
-    a.set_ylim(0, 1)
-    a.set_aspect("equal")
-    a.set_title(f"{pattern.sampler}: {len(pts)} points")
-    fm = spectrum.f_max
-    img = np.log10(np.maximum(spectrum.image, 1e-3))
-    b.imshow(img, origin="lower", extent=(-fm - 0.5, fm + 0.5, -fm - 0.5, fm + 0.5), cmap="magma", vmin=-2, vmax=1)
-    b.set_title("log10 periodogram P(f)")
-    b.set_xlabel("f_x (cycles per unit)")
-    b.set_ylabel("f_y")
-    k = spectrum.frequencies_nyquist[1:]
-    c.plot(k, spectrum.radial_mean[1:], "k-")
-    c.axhline(1.0, color="0.6", lw=0.8, ls="--")
-    c.set_xlabel("|f| / (√N / 2)")
-    c.set_ylabel("radial mean of P")
-    c.set_title("radially averaged power")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
 
 
 # ==================================================================================== filters
@@ -276,7 +245,7 @@ PARAM_RANGES = {
 
 def make_checked_filter(name: str, params: dict | None = None, field_prefix: str = "",
                         param_prefix: str | None = None) -> _filters.Filter:
-    """:func:`service.filters.make_filter` with the ranges of :data:`PARAM_RANGES`; errors become
+    """:func:`service.engine.filters.make_filter` with the ranges of :data:`PARAM_RANGES`; errors become
     InputError naming ``field_prefix + "name"`` or ``param_prefix + parameter`` (default
     ``field_prefix + "params."``)."""
     params = dict(params or {})
@@ -348,29 +317,6 @@ def describe_filter(name: str, params: dict | None = None, points: int = 201, fr
     }
 
 
-def filter_figure_png(desc: dict) -> bytes:
-    """PNG: h(x) and H(f) of a :func:`describe_filter` result."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 4), dpi=90)
-    a, b = fig.subplots(1, 2)
-    a.plot(desc["x"], desc["values"], "k-")
-    a.axhline(0, color="0.6", lw=0.8)
-    a.set_xlabel("x (samples)")
-    a.set_title(f"{desc['name']} {desc['parameters']}")
-    b.plot(desc["frequencies"], desc["response"], "k-")
-    b.axvline(0.5, color="r", lw=0.8, ls="--", label="Nyquist")
-    b.axhline(0, color="0.6", lw=0.8)
-    b.set_xlabel("f (cycles per sample)")
-    b.set_title("frequency response H(f)")
-    b.legend()
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
 
 
 # ==================================================================================== aliasing
@@ -590,30 +536,3 @@ def zone_plate_aliasing(sample_grid=(128, 128), output_grid=(512, 512), k: float
     return res
 
 
-def aliasing_figure_png(res: Aliasing) -> bytes:
-    """PNG: reconstruction, band-limited reference, prealiasing, postaliasing and blur images."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(15, 3.6), dpi=80)
-    axes = fig.subplots(1, 5)
-    e = res.energies
-    panels = [("reconstruction", "reconstruction g", None),
-              ("reference", "band-limited reference", None),
-              ("prealiasing", f"prealiasing (ms {e['prealiasing']:.3g})", "e"),
-              ("postaliasing", f"postaliasing (ms {e['postaliasing']:.3g})", "e"),
-              ("blur", f"passband error (ms {e['blur']:.3g})", "e")]
-    lim = max(1e-12, float(np.max(np.abs(res.images["reference"]))))
-    for ax, (key, title, kind) in zip(axes, panels):
-        ax.imshow(res.images[key], cmap="gray", vmin=-lim, vmax=lim, interpolation="nearest")
-        ax.set_title(title, fontsize=9)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    fig.suptitle(f"{res.filter['name']} {res.filter['parameters']}: {res.sample_grid[0]}×{res.sample_grid[1]} → "
-                 f"{res.output_grid[0]}×{res.output_grid[1]}, total error ms {e['total_error']:.3g}", fontsize=10)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()

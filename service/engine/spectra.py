@@ -183,3 +183,19 @@ def cmfs(name: str = "CIE 1931 2 Degree Standard Observer") -> list[Spectrum]:
     v = np.asarray(m.values, dtype=np.float64)
     v = np.nan_to_num(v, nan=0.0)
     return [Spectrum(w, v[:, i], name=f"{name} [{lab}]") for i, lab in enumerate(m.labels)]
+
+
+def count_factors(responses, area_m2: float, throughput_sr: float, effective_exposure_s: float) -> np.ndarray:
+    """Per-class counts per photosite per unit filtered radiance: k_c = A · G₀ · T_eff · ∫ Q_c(λ) λ/(hc) dλ.
+
+    The filtered radiance F is the Q_c(λ)·λ-weighted mean spectral radiance (W·sr⁻¹·m⁻²·nm⁻¹), so
+    F · k_c is the expected count: photons when Q_c is the band indicator, photoelectrons when Q_c = η_c.
+    A in m², G₀ in sr (on-axis throughput), T_eff = ∫S(t)dt in s.
+    """
+    return np.asarray([integrate_product(q, photon=True) for q in responses]) * (
+        area_m2 * throughput_sr * effective_exposure_s)
+
+
+def band_indicators(responses) -> list[Spectrum]:
+    """The band indicator (1 where Q_c > 0) of each response: the photon-counting sensitivity."""
+    return [Spectrum(q.wavelengths_nm, (q.values > 0).astype(float), q.lines, name=q.name) for q in responses]

@@ -4,7 +4,7 @@ A 3-D scene is a radiance oracle of another kind: it cannot answer ``radiance(x,
 the spectral radiance arriving along a ray.  It declares ``needs_rays = True`` and offers
 :meth:`RayScene.ray_radiance`; the imaging integrand (:mod:`service.imaging`) draws, per sample, a
 point on the photosite aperture, a point on the lens pupil and a wavelength, turns them into a ray with
-the optics (``rays()``: camera coordinates) and the camera pose (:class:`service.optics.CameraPose`:
+the optics (``rays()``: camera coordinates) and the camera pose (:class:`service.engine.optics.CameraPose`:
 world coordinates) and asks Mitsuba for the radiance along it:
 ``scene.integrator().sample(scene, sampler, ray)``, in the ``llvm_ad_spectral`` variant (or
 ``scalar_spectral`` where LLVM 19 cannot be loaded: the same numbers' statistics, about 30× slower; the
@@ -61,9 +61,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import assets
-from .errors import InputError, LimitError
-from .imaging import splitmix64
+from service.scenes3d import assets
+from service.engine.errors import InputError, LimitError
+from service.engine.imaging import splitmix64
 
 LLVM_VARIANT = "llvm_ad_spectral"
 SCALAR_VARIANT = "scalar_spectral"
@@ -986,7 +986,7 @@ class RayScene:
     ----------
     needs_rays : True
         Tells :mod:`service.imaging` to build rays (optics ``rays()`` + ``camera``) instead of plane points.
-    camera : service.optics.CameraPose
+    camera : service.engine.optics.CameraPose
     varies_in : {"direction", "wavelength"}
         Static (no time); radiance depends on the ray and the wavelength.
     """
@@ -1127,7 +1127,7 @@ def describe_source(spec) -> tuple[dict, str, str]:
 def build_ray_scene(spec, camera=None) -> RayScene:
     """The RayScene of a validated MitsubaScene spec seen from ``camera`` (a CameraSpec, or None: the
     built-in scene's camera, else the description's first sensor; refused without either)."""
-    from .optics import CameraPose
+    from service.engine.optics import CameraPose
 
     desc, source, prefix = describe_source(spec)
     checked = check_description(desc, prefix, spec.max_depth)

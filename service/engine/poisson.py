@@ -68,7 +68,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
+from service.engine.errors import InputError
 
 METHODS = ("cells", "parallel", "bridson", "dart")
 

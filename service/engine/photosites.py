@@ -177,7 +177,7 @@ class DiskAperture:
 
     def sample(self, u, v, idx=None):
         """Uniform points on the disk by the concentric map (weight None: P/pdf constant)."""
-        from .optics import concentric_disk
+        from service.engine.optics import concentric_disk
 
         x, y = concentric_disk(u, v)
         r = 0.5 * _per_site(self.diameter_m, idx)

@@ -3,7 +3,7 @@
 :func:`plan_imaging` reads what the scene declares (time, wavelength, closed forms), what
 the optics and shutter make matter, and decides per dimension ``sampled`` / ``exact`` /
 ``dropped`` (with the reason).  :func:`make_integrand` builds the integrand the generic
-integrator (:func:`service.integrator.integrate_function`) averages:
+integrator (:func:`service.engine.integrator.integrate_function`) averages:
 
     F_i = E_u[ L(q(x, ℓ), t, λ) · w_optics · W_spectral ]
 
@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .optics import Contact, Pinhole, ThinLens, disk_irradiance_factor
-from .scenes import Flicker, Spectral, Uniform, spectral_basis
-from .shutter import Shutter, flicker_exposure_factor
-from .spectra import Spectrum, integrate_product
+from service.engine.optics import Contact, Pinhole, ThinLens, disk_irradiance_factor
+from service.engine.scenes import Flicker, Spectral, Uniform, spectral_basis
+from service.engine.shutter import Shutter, flicker_exposure_factor
+from service.engine.spectra import Spectrum, integrate_product
 
 
 # ---------------------------------------------------------------- spectral weights
@@ -131,6 +131,23 @@ class ImagingPlan:
     @property
     def sampled(self) -> list[str]:
         return [d for d in ("area", "direction", "time", "wavelength") if self.status[d] == "sampled"]
+
+    def set_status(self, dim: str, status: str, reason: str) -> None:
+        """Record ``status`` ("sampled", "exact" or "dropped") and why for ``dim``; the columns are unchanged
+        (use :meth:`make_exact` to stop sampling a dimension)."""
+        self.status[dim] = status
+        self.reason[dim] = reason
+
+    def make_exact(self, dim: str, reason: str) -> None:
+        """Integrate ``dim`` exactly from now on: its columns leave u (later columns move down) and its
+        status becomes "exact" with ``reason``."""
+        cols = self.columns.pop(dim, None)
+        if cols is not None:
+            width = cols.stop - cols.start
+            self.columns = {d: (slice(s.start - width, s.stop - width) if s.start >= cols.stop else s)
+                            for d, s in self.columns.items()}
+            self.dims -= width
+        self.set_status(dim, "exact", reason)
 
 
 def _base(scene):
@@ -351,7 +368,7 @@ RAY_WAVELENGTHS = 4
 
 
 def plan_rays(optics, shutter: Shutter, *, planner: bool = True, method: str = "auto", psf=None) -> ImagingPlan:
-    """The plan for a scene that is sampled along rays (``needs_rays``, e.g. service.mitsuba_scene.RayScene).
+    """The plan for a scene that is sampled along rays (``needs_rays``, e.g. service.scenes3d.mitsuba_scene.RayScene).
 
     Area is sampled (no closed form for a 3-D scene); direction is the pupil for a thin lens (dropped for a
     pinhole: one chief ray per sensor point); time is dropped (static: Mitsuba has no animated

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .errors import InputError, LimitError
+from service.engine.errors import InputError, LimitError
 
 FORMATS = {"png": "image", "jpeg": "image", "exr": "image", "obj": "mesh", "ply": "mesh", "spd": "spectrum"}
 EXTENSIONS = {"png": ".png", "jpeg": ".jpg", "exr": ".exr", "obj": ".obj", "ply": ".ply", "spd": ".spd"}

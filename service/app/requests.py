@@ -12,7 +12,7 @@ from typing import Annotated, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .samplers import SAMPLER_NAMES
+from service.engine.samplers import SAMPLER_NAMES
 
 
 class Spec(BaseModel):

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .samplers import BLOCK, Sampler
+from service.engine.samplers import BLOCK, Sampler
 
 
 @dataclass

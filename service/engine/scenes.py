@@ -373,7 +373,7 @@ class Spectral(SceneWrapper):
     """
 
     base: Scene
-    spd: object  # service.spectra.Spectrum
+    spd: object  # service.engine.spectra.Spectrum
 
     @property
     def varies_in(self):

@@ -1,0 +1,114 @@
+"""Captures by a CCD: validate, check the cost, build scene, optics, shutter and sensor, integrate, and run
+the EMVA 1288 electronics for the quantity asked (filtered radiance, photons, electrons, collected
+electrons or DN).  Cone-mosaic captures go to :mod:`service.app.retina`.
+
+References
+----------
+European Machine Vision Association (2021). *EMVA Standard 1288*, Release 4.0 Linear.
+https://www.emva.org/standards-technology/emva-1288/
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from sensor_models.ccd import Electronics
+from service.app.build import build_ccd, build_optics, build_scene
+from service.app.integration import QUANTITY_UNITS, check_cost, check_radiance_sign, run_imaging
+from service.app.requests import CaptureRequest
+from service.app.results import CaptureResult, RetinaCaptureResult
+from service.app.retina import capture_retina
+from service.app.settings import get_settings
+from service.app.validation import validated
+from service.engine.errors import InputError
+from service.engine.limits import Limits
+from service.engine.shutter import Shutter
+from service.engine.spectra import band_indicators, count_factors
+
+__all__ = ["CCD_QUANTITIES", "capture"]
+
+CCD_QUANTITIES = ("filtered_radiance", "photons", "electrons", "collected_electrons", "dn")
+
+
+def capture(request, limits: Limits | None = None, output_format: str | None = None) -> CaptureResult | RetinaCaptureResult:
+    """Simulate a capture.
+
+    Parameters
+    ----------
+    request : CaptureRequest or dict
+    limits : Limits, optional
+    output_format : "json", "exr", "png" or None
+        Used only to refuse outputs too large for the format before computing.
+    """
+    t0 = time.perf_counter()
+    limits = limits or get_settings()
+    req = validated(CaptureRequest, request)
+    if req.sensor.kind == "retina":
+        return capture_retina(req, limits, output_format, t0)
+    sensor = build_ccd(req.sensor)
+    n_sites = sensor.rows * sensor.columns
+    check_cost(n_sites, req.sampling, limits, "sensor.rows", n_sites, output_format)
+    three_d = req.scene.kind == "mitsuba"
+    if three_d:
+        # Mitsuba is an optional heavy import: loaded only for 3-D scenes
+        from service.scenes3d.mitsuba_scene import check_request  # noqa: PLC0415
+
+        check_request(req, n_sites)
+    elif req.camera is not None:
+        raise InputError("camera", "camera is the pose in a 3-D scene (scene.kind \"mitsuba\"); a planar scene "
+                                   "is placed by the optics' scene_distance_m")
+    scene = build_scene(req.scene, limits, camera=req.camera)
+    quantity = req.output_quantity
+    if quantity not in CCD_QUANTITIES:
+        raise InputError("output_quantity", f"{quantity!r} is not a CCD quantity; expected one of "
+                                            f"{', '.join(CCD_QUANTITIES)}")
+    check_radiance_sign(scene, quantity)
+    sh = req.shutter
+    if sh.open_s + sh.close_s > req.exposure_s:
+        raise InputError("shutter.open_s", "open_s + close_s must not exceed exposure_s")
+    shutter = Shutter(req.exposure_s, sh.open_s, sh.close_s, sh.line_delay_s)
+    optics = build_optics(req.optics, sensor)
+    sites = sensor.photosites()
+    responses = sensor.quantum_efficiency_curves()
+    if quantity == "photons":
+        responses = band_indicators(responses)
+    diffraction = bool(getattr(req.optics, "diffraction", False))
+    t1 = time.perf_counter()
+    est, plan, t_int = run_imaging(scene, sites, optics, shutter, responses, req.sampling, limits,
+                                   diffraction=diffraction, contact=req.optics is None)
+    if three_d:
+        scene.annotate_plan(plan, responses)
+    t2 = time.perf_counter()
+    shape = (sensor.rows, sensor.columns)
+    mean = est.mean.reshape(shape)
+    se = est.std_error.reshape(shape)
+    if quantity != "filtered_radiance":
+        mean, se = _to_counts(responses, sensor.active_area_m2, sites, mean, se, optics.throughput_sr,
+                              shutter.effective_exposure_s)
+        if quantity in ("collected_electrons", "dn"):
+            from sensor_models.ccd import Electronics
+
+            stages = Electronics(**req.sensor.electronics.model_dump())
+            rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([req.sampling.seed, 0xCCD])))
+            charge = sensor.collect(mean, req.exposure_s, rng, stages)
+            if quantity == "dn":
+                mean = sensor.read_out(charge, rng, stages)
+                se = se * sensor.conversion_gain_dn_per_e
+            else:
+                mean = charge
+            plan["notes"].append("std_error is the Monte Carlo error of the expected value, not the sensor's "
+                                 "temporal noise")
+    t3 = time.perf_counter()
+    return CaptureResult(quantity=quantity, units=QUANTITY_UNITS[quantity], mean=mean, std_error=se,
+                  plan=plan, timing_s=t3 - t0, request=req.model_dump(mode="json"),
+                  timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0})
+
+
+def _to_counts(responses, area_m2, sites, mean, se, throughput_sr, effective_exposure_s):
+    """Filtered radiance → expected photons or photoelectrons, class by class."""
+    k = count_factors(responses, area_m2, throughput_sr, effective_exposure_s)[
+        sites.spectral_class(0, sites.count).reshape(mean.shape)]
+    return mean * k, se * k
+
