@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import threading
-
 import json
+import threading
 
 from fastapi import FastAPI
 
@@ -16,6 +15,7 @@ from .routers import analysis as analysis_router
 from .routers import filters as filters_router
 from .routers import health, retina, scenes, sensors, simulate
 from .routers import sampling as sampling_router
+
 
 class BodyLimit:
     """ASGI middleware refusing request bodies over ``max_body_bytes`` with 413, whether or not the
@@ -66,21 +66,30 @@ class BodyLimit:
     async def _reply(send, status, field, message):
         kind = "too_large" if status == 413 else "invalid_request"
         body = json.dumps(errors.error_body(kind, [(field, message)])).encode()
-        await send({"type": "http.response.start", "status": status,
-                    "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+        await send(
+            {
+                "type": "http.response.start",
+                "status": status,
+                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())],
+            }
+        )
         await send({"type": "http.response.body", "body": body})
 
 
-def create_app(limits: Limits | None = None, max_body_bytes: int | None = None,
-               max_concurrent: int | None = None) -> FastAPI:
+def create_app(
+    limits: Limits | None = None, max_body_bytes: int | None = None, max_concurrent: int | None = None
+) -> FastAPI:
     """Build the app.  ``limits``, ``max_body_bytes`` and ``max_concurrent`` default to the service's
     settings (:func:`service.app.settings.get_settings`)."""
     settings = get_settings()
     max_body_bytes = settings.max_body_bytes if max_body_bytes is None else max_body_bytes
     max_concurrent = settings.max_concurrent if max_concurrent is None else max_concurrent
-    app = FastAPI(title="Sensorium", version=VERSION,
-                  description="Physical simulation of imagers and displays: Monte Carlo imager integrals with "
-                              "per-photosite standard errors; displays as continuous light sources.")
+    app = FastAPI(
+        title="Sensorium",
+        version=VERSION,
+        description="Physical simulation of imagers and displays: Monte Carlo imager integrals with "
+        "per-photosite standard errors; displays as continuous light sources.",
+    )
     app.state.limits = limits or settings
     app.state.slots = threading.BoundedSemaphore(max_concurrent)
     errors.install(app)

@@ -10,8 +10,8 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from service.engine.errors import InputError
 from service.app.validation import field_error
+from service.engine.errors import InputError
 
 log = logging.getLogger("sensorium.api")
 
@@ -45,5 +45,6 @@ def install(app: FastAPI) -> None:
     async def _internal(request: Request, exc: Exception):
         ident = uuid.uuid4().hex[:12]
         log.exception("internal error %s on %s %s", ident, request.method, request.url.path)
-        return JSONResponse(status_code=500,
-                            content=error_body("internal_error", [("server", f"internal error, logged as {ident}")]))
+        return JSONResponse(
+            status_code=500, content=error_body("internal_error", [("server", f"internal error, logged as {ident}")])
+        )

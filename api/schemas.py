@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 from pydantic import BaseModel, Field
 
 from service.app.requests import CaptureRequest, DisplayRequest  # noqa: F401  (re-exported for the routers)
@@ -19,7 +17,7 @@ class PlanModel(BaseModel):
     sampled_dimensions: list[str] = Field(description="the dimensions actually sampled")
     samples_used: dict[str, float] = Field(description="mean, max and total samples per photosite")
     samples_per_pixel: int
-    sampler: Optional[str]
+    sampler: str | None
     replicates: int = Field(description="independent replicates the standard error comes from")
     method: str = Field(description="exact, monte_carlo or adaptive")
     planner: bool
@@ -32,14 +30,15 @@ class CaptureResponse(BaseModel):
     shape: list[int] = Field(description="[rows, columns]")
     quantity: str
     units: str
-    mean: Optional[list[list[float]]] = Field(None, description="rows (top first) of the estimate, in `units` (CCD)")
-    std_error: Optional[list[list[Optional[float]]]] = Field(
-        None, description="standard error of `mean`, same units; null where unknown (CCD)")
-    cones: Optional[dict] = Field(None, description="retina: x_m, y_m, type, aperture_diameter_m, excitation, std_error")
+    mean: list[list[float]] | None = Field(None, description="rows (top first) of the estimate, in `units` (CCD)")
+    std_error: list[list[float | None]] | None = Field(
+        None, description="standard error of `mean`, same units; null where unknown (CCD)"
+    )
+    cones: dict | None = Field(None, description="retina: x_m, y_m, type, aperture_diameter_m, excitation, std_error")
     plan: PlanModel
     timing_s: float = Field(description="wall time of the simulation, seconds")
     timings_s: dict[str, float]
-    estimated_rmse: Optional[float] = Field(description="sqrt(mean std_error²), in `units`")
+    estimated_rmse: float | None = Field(description="sqrt(mean std_error²), in `units`")
 
 
 class DisplayResponse(BaseModel):
@@ -48,21 +47,25 @@ class DisplayResponse(BaseModel):
     quantity: str = "luminance"
     units: str
     luminance: list[list[float]] = Field(description="cd/m², time-averaged over a frame, rows top first")
-    std_error: list[list[Optional[float]]]
+    std_error: list[list[float | None]]
     xyz: list[list[list[float]]] = Field(description="CIE 1931 XYZ in cd/m² per output sample")
     xyz_units: str
-    temporal: Optional[str] = Field(None, description="what the main output averages over (one frame period)")
-    basis: Optional[dict] = Field(None, description="names, wavelengths_nm and spectral_radiance (W·sr⁻¹·m⁻²·nm⁻¹) "
-                                                    "of the display's basis spectra (primaries, ambient)")
-    basis_coefficients: Optional[list] = Field(None, description="rows × columns × K coefficients: L(λ) = Σ c_k B_k(λ)")
-    spectral_radiance: Optional[dict] = Field(None, description="spectral radiance at spectral_wavelengths_nm")
-    time_slices: Optional[list] = Field(None, description="instantaneous images at time_slices_s")
-    grid: Optional[dict] = Field(None, description="output cell size and positions (metres; degrees with a viewing "
-                                                   "distance)")
+    temporal: str | None = Field(None, description="what the main output averages over (one frame period)")
+    basis: dict | None = Field(
+        None,
+        description="names, wavelengths_nm and spectral_radiance (W·sr⁻¹·m⁻²·nm⁻¹) "
+        "of the display's basis spectra (primaries, ambient)",
+    )
+    basis_coefficients: list | None = Field(None, description="rows × columns × K coefficients: L(λ) = Σ c_k B_k(λ)")
+    spectral_radiance: dict | None = Field(None, description="spectral radiance at spectral_wavelengths_nm")
+    time_slices: list | None = Field(None, description="instantaneous images at time_slices_s")
+    grid: dict | None = Field(
+        None, description="output cell size and positions (metres; degrees with a viewing distance)"
+    )
     plan: PlanModel
     timing_s: float
     timings_s: dict[str, float]
-    estimated_rmse: Optional[float]
+    estimated_rmse: float | None
 
 
 class FieldError(BaseModel):

@@ -6,7 +6,7 @@ stated in the field's description.
 
 from __future__ import annotations
 
-from typing import Literal, Optional
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -23,14 +23,21 @@ class PatternRequest(_Spec):
     """One sample pattern over the unit square and its periodogram."""
 
     sampler: Literal[SAMPLER_NAMES] = Field("jittered", description="sampler name")
-    grid: Optional[tuple[int, int]] = Field(None, description="[n_x, n_y] strata (grid, jittered, multijittered); "
-                                                              "other samplers: N = n_x·n_y points")
-    count: Optional[int] = Field(None, ge=1, description="number of points (poisson_disk: a target, the set is maximal)")
-    radius: Optional[float] = Field(None, gt=0.0, description="poisson_disk only: minimum distance, units of the side")
+    grid: tuple[int, int] | None = Field(
+        None, description="[n_x, n_y] strata (grid, jittered, multijittered); other samplers: N = n_x·n_y points"
+    )
+    count: int | None = Field(None, ge=1, description="number of points (poisson_disk: a target, the set is maximal)")
+    radius: float | None = Field(None, gt=0.0, description="poisson_disk only: minimum distance, units of the side")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="random seed")
-    method: Literal[METHODS] = Field("cells", description="poisson_disk generator: cells (default), parallel, bridson or dart")
-    f_max: Optional[int] = Field(None, ge=1, description="highest frequency of the periodogram, cycles per unit "
-                                                         "length (default ⌈2√N⌉ = 4 × the mean-spacing Nyquist)")
+    method: Literal[METHODS] = Field(
+        "cells", description="poisson_disk generator: cells (default), parallel, bridson or dart"
+    )
+    f_max: int | None = Field(
+        None,
+        ge=1,
+        description="highest frequency of the periodogram, cycles per unit "
+        "length (default ⌈2√N⌉ = 4 × the mean-spacing Nyquist)",
+    )
     include_points: bool = Field(True, description="return the points (set false for the spectrum only)")
 
     @model_validator(mode="after")
@@ -52,10 +59,10 @@ class PatternResponse(BaseModel):
     sampler: str
     count: int
     seed: int
-    grid: Optional[list[int]]
-    radius: Optional[float] = Field(description="Poisson-disk minimum distance, units of the side")
-    method: Optional[str]
-    points: Optional[list[list[float]]] = Field(description="[x, y] in the unit square (x right, y up)")
+    grid: list[int] | None
+    radius: float | None = Field(description="Poisson-disk minimum distance, units of the side")
+    method: str | None
+    points: list[list[float]] | None = Field(description="[x, y] in the unit square (x right, y up)")
     spectrum: SpectrumModel
     notes: list[str]
 
@@ -63,7 +70,7 @@ class PatternResponse(BaseModel):
 # ---------------------------------------------------------------- filters
 class FilterSummary(BaseModel):
     name: str
-    parameters: dict[str, Optional[float]] = Field(description="defaults; lengths in samples")
+    parameters: dict[str, float | None] = Field(description="defaults; lengths in samples")
     fixed_parameters: bool
     radius: float = Field(description="support radius, samples")
     frequency_response_method: str
@@ -77,7 +84,7 @@ class FilterList(BaseModel):
 
 class FilterDescription(BaseModel):
     name: str
-    parameters: dict[str, Optional[float]]
+    parameters: dict[str, float | None]
     radius: float = Field(description="samples")
     integral: float = Field(description="∫h(x)dx by quadrature (1 for a normalised filter)")
     x: list[float] = Field(description="positions, samples")
@@ -94,11 +101,14 @@ class FilterDescription(BaseModel):
 class ZonePlateSpec(_Spec):
     """sin(k((x − c_x)² + (y − c_y)²)) centred on the sample grid; exactly one of k and relative_frequency."""
 
-    k: Optional[float] = Field(None, ge=0.0, le=1e16, description="chirp rate, rad/m² (with pitch_m)")
+    k: float | None = Field(None, ge=0.0, le=1e16, description="chirp rate, rad/m² (with pitch_m)")
     pitch_m: float = Field(5e-6, gt=0.0, le=1.0, description="sample spacing, metres (converts k to rad/sample²)")
-    relative_frequency: Optional[float] = Field(None, ge=0.0, le=64.0,
-                                                description="local frequency at the middle of the nearer edge, in "
-                                                            "units of the sampling Nyquist frequency")
+    relative_frequency: float | None = Field(
+        None,
+        ge=0.0,
+        le=64.0,
+        description="local frequency at the middle of the nearer edge, in units of the sampling Nyquist frequency",
+    )
     amplitude: float = Field(1.0, ge=-1e12, le=1e12, description="signal units")
 
     @model_validator(mode="after")
@@ -122,12 +132,15 @@ class AliasingRequest(_Spec):
 
 
 class AliasingResponse(BaseModel):
-    energies: dict[str, float] = Field(description="mean squares over the output grid, signal units²: total_error = "
-                                                   "prealiasing + postaliasing + blur + cross")
+    energies: dict[str, float] = Field(
+        description="mean squares over the output grid, signal units²: total_error = "
+        "prealiasing + postaliasing + blur + cross"
+    )
     sample_grid: list[int]
     output_grid: list[int]
     filter: dict
     notes: list[str]
-    images: Optional[dict[str, list[list[float]]]] = Field(
+    images: dict[str, list[list[float]]] | None = Field(
         description="reference, reconstruction, error, prealiasing, postaliasing, blur (output grid, rows top "
-                    "first) and samples (sample grid)")
+        "first) and samples (sample grid)"
+    )

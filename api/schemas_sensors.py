@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 from pydantic import BaseModel, ConfigDict, Field
 
 from sensor_models.spec import CCDSensor, CharacterizationRequest  # noqa: F401  (re-exported for the router)
@@ -12,10 +10,13 @@ from sensor_models.spec import CCDSensor, CharacterizationRequest  # noqa: F401 
 class PresetDerived(BaseModel):
     effective_fill_factor: float = Field(description="F + ε(1 − F) with a microlens, else F")
     effective_projected_solid_angle_sr: float = Field(
-        description="projected solid angle of the collection cone narrowed by the microlens acceptance, sr")
-    effective_f_number: Optional[float] = Field(description="f-number of that cone (null: hemisphere)")
+        description="projected solid angle of the collection cone narrowed by the microlens acceptance, sr"
+    )
+    effective_f_number: float | None = Field(description="f-number of that cone (null: hemisphere)")
     dark_current_at_temperature_e_per_s: float = Field(description="dark current at temperature_c, e⁻/s")
-    saturation_e: float = Field(description="charge where the output clips: min(full well, (2^bits − 1 − offset)/K), e⁻")
+    saturation_e: float = Field(
+        description="charge where the output clips: min(full well, (2^bits − 1 − offset)/K), e⁻"
+    )
     saturation_limited_by: str = Field(description="full_well or adc")
     class_names: list[str] = Field(description="colour-filter classes by index")
 
@@ -56,11 +57,11 @@ class ChannelFigures(BaseModel):
     dynamic_range: float
     dynamic_range_db: float
     dsnu1288_e: float
-    prnu1288_percent: Optional[float]
-    dark_current_e_per_s: Optional[float] = Field(description="slope of the dark mean against exposure time / K")
-    dark_current_from_variance_e_per_s: Optional[float]
-    linearity_error_min_percent: Optional[float]
-    linearity_error_max_percent: Optional[float]
+    prnu1288_percent: float | None
+    dark_current_e_per_s: float | None = Field(description="slope of the dark mean against exposure time / K")
+    dark_current_from_variance_e_per_s: float | None
+    linearity_error_min_percent: float | None
+    linearity_error_max_percent: float | None
 
 
 class PhotonTransfer(BaseModel):
@@ -85,7 +86,7 @@ class ChannelResult(BaseModel):
     wavelength_nm: float
     pixels: int
     figures: ChannelFigures
-    built_with: dict[str, Optional[float]] = Field(description="the sensor's own parameters in EMVA 1288 terms")
+    built_with: dict[str, float | None] = Field(description="the sensor's own parameters in EMVA 1288 terms")
     relative_error: dict[str, float] = Field(description="(measured − built)/built")
     photon_transfer: PhotonTransfer
     dark_series: DarkSeries

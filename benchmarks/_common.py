@@ -9,10 +9,10 @@
 from __future__ import annotations
 
 import datetime
-import time
 import os
 import platform
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -22,9 +22,11 @@ RESULTS = HERE / "RESULTS.md"
 if str(ROOT) not in sys.path:  # run from anywhere: `python benchmarks/bench_x.py`
     sys.path.insert(0, str(ROOT))
 
-TITLE = ("# Sensorium benchmark results\n\n"
-         "Written by the scripts in `benchmarks/` (`benchmarks/run_all.sh`). Every time is wall-clock on the "
-         "machine named in each section; nothing here is asserted by the test suite.\n")
+TITLE = (
+    "# Sensorium benchmark results\n\n"
+    "Written by the scripts in `benchmarks/` (`benchmarks/run_all.sh`). Every time is wall-clock on the "
+    "machine named in each section; nothing here is asserted by the test suite.\n"
+)
 
 
 def cpu_model() -> str:
@@ -123,8 +125,9 @@ def foreign_load(interval: float = 1.0) -> float | None:
     return mon.foreign_cores()
 
 
-def wait_for_quiet(threshold: float = 0.2, max_wait_s: float = 90.0, interval: float = 1.0,
-                   verbose: bool = True) -> float | None:
+def wait_for_quiet(
+    threshold: float = 0.2, max_wait_s: float = 90.0, interval: float = 1.0, verbose: bool = True
+) -> float | None:
     """Wait (up to max_wait_s) until other processes use under ``threshold`` cores; returns the last reading.
 
     The machine is shared (other sessions run tests on the same 2 cores), so every script calls this
@@ -210,9 +213,11 @@ def timed_clean(fn, repeats: int = 3, max_tries: int = 6, quiet_wait_s: float = 
 
 
 def load_line(before: float | None, during: float | None) -> str:
-    f = (lambda v: "n/a" if v is None else f"{v:.2f}")
-    return (f"- background load from other processes (cores, of {os.cpu_count()}): {f(before)} just before, "
-            f"{f(during)} averaged over the run (timings are inflated when this is not near 0)")
+    f = lambda v: "n/a" if v is None else f"{v:.2f}"
+    return (
+        f"- background load from other processes (cores, of {os.cpu_count()}): {f(before)} just before, "
+        f"{f(during)} averaged over the run (timings are inflated when this is not near 0)"
+    )
 
 
 # ---------------------------------------------------------------- which code was measured
@@ -235,5 +240,7 @@ def code_snapshot() -> str:
             newest = max(newest, p.stat().st_mtime)
             count += 1
     when = datetime.datetime.fromtimestamp(newest).astimezone()
-    return (f"- code: sha256 {h.hexdigest()[:12]} over {count} .py files in {', '.join(SOURCE_DIRS)} "
-            f"(newest modified {when:%Y-%m-%d %H:%M:%S %Z})")
+    return (
+        f"- code: sha256 {h.hexdigest()[:12]} over {count} .py files in {', '.join(SOURCE_DIRS)} "
+        f"(newest modified {when:%Y-%m-%d %H:%M:%S %Z})"
+    )

@@ -22,8 +22,8 @@ import time
 
 import _common  # noqa: F401
 import numpy as np
-
 from _common import HERE, environment_lines, md_table
+
 from service.engine.integrator import integrate
 from service.engine.photosites import BoxAperture, GridPhotosites
 from service.engine.samplers import SAMPLER_NAMES, make_sampler
@@ -36,10 +36,12 @@ R_CORNER = math.hypot(SIDE / 2 * PITCH, SIDE / 2 * PITCH)
 
 def scenes():
     k1 = math.pi * NYQ / R_CORNER
-    return [("zone plate, corner 1× Nyquist", ZonePlate(k=k1)),
-            ("zone plate, corner 2.2× Nyquist", ZonePlate(k=2.2 * k1)),
-            ("checkerboard 7 µm (0.71× Nyquist)", Checkerboard(square_m=7e-6, phase_m=(1.3e-6, 0.7e-6))),
-            ("checkerboard 3 µm (1.67× Nyquist)", Checkerboard(square_m=3e-6, phase_m=(1.3e-6, 0.7e-6)))]
+    return [
+        ("zone plate, corner 1× Nyquist", ZonePlate(k=k1)),
+        ("zone plate, corner 2.2× Nyquist", ZonePlate(k=2.2 * k1)),
+        ("checkerboard 7 µm (0.71× Nyquist)", Checkerboard(square_m=7e-6, phase_m=(1.3e-6, 0.7e-6))),
+        ("checkerboard 3 µm (1.67× Nyquist)", Checkerboard(square_m=3e-6, phase_m=(1.3e-6, 0.7e-6))),
+    ]
 
 
 def exact(scene, sites):
@@ -77,13 +79,21 @@ def main():
             curves[(sname, name)] = rms
     md = ["# Sampler convergence (`benchmarks/bench_convergence.py`)", ""]
     md += environment_lines()
-    md += [f"- sensor {SIDE}×{SIDE}, pitch 5 µm, fill factor 1; Nyquist 1/(2·pitch) = {NYQ:.3g} cycles/m",
-           f"- N = {ns} samples per pixel, default replicates, {len(seeds)} seeds; RMSE over pixels against the exact "
-           "box integral (`box_mean`), root-mean over seeds; slope = least-squares fit of log RMSE against log N",
-           "- grid is deterministic (same points in every pixel), so its curve is a discretisation error, not noise", "",
-           "## Slopes", "",
-           md_table(["scene", "sampler", "slope", f"RMSE at N={ns[0]}", f"RMSE at N={ns[-1]}", "time s (all N)"], slopes),
-           "", "## All points", "", md_table(["scene", "sampler", "N", "R", "RMSE", "time s"], rows), ""]
+    md += [
+        f"- sensor {SIDE}×{SIDE}, pitch 5 µm, fill factor 1; Nyquist 1/(2·pitch) = {NYQ:.3g} cycles/m",
+        f"- N = {ns} samples per pixel, default replicates, {len(seeds)} seeds; RMSE over pixels against the exact "
+        "box integral (`box_mean`), root-mean over seeds; slope = least-squares fit of log RMSE against log N",
+        "- grid is deterministic (same points in every pixel), so its curve is a discretisation error, not noise",
+        "",
+        "## Slopes",
+        "",
+        md_table(["scene", "sampler", "slope", f"RMSE at N={ns[0]}", f"RMSE at N={ns[-1]}", "time s (all N)"], slopes),
+        "",
+        "## All points",
+        "",
+        md_table(["scene", "sampler", "N", "R", "RMSE", "time s"], rows),
+        "",
+    ]
     text = "\n".join(md)
     print(text)
     (HERE / "CONVERGENCE.md").write_text(text)

@@ -23,9 +23,7 @@ import time
 import _common  # noqa: F401  (puts the repository root on sys.path)
 import httpx
 import numpy as np
-
-from _common import (CLEAN_LOAD, ROOT, LoadMonitor, environment_lines, load_line, md_table, wait_for_quiet,
-                     write_section)
+from _common import CLEAN_LOAD, ROOT, LoadMonitor, environment_lines, load_line, md_table, wait_for_quiet, write_section
 
 HOST = "127.0.0.1"
 WARMUP = 3
@@ -34,11 +32,13 @@ TARGET_MEDIAN_MS = 300.0
 STARTUP_TIMEOUT_S = 60.0
 REQUEST_TIMEOUT_S = 120.0
 
-BODY = {"scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1.0, "offset": 0.0},
-        "sensor": {"kind": "ccd", "rows": 256, "columns": 256, "pitch_m": 5e-6, "fill_factor": 1.0},
-        # method monte_carlo: the default planner ("auto") would use the zone plate's closed form, no samples
-        "sampling": {"sampler": "jittered", "samples_per_pixel": 16, "seed": 0, "method": "monte_carlo"},
-        "output_quantity": "filtered_radiance"}
+BODY = {
+    "scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1.0, "offset": 0.0},
+    "sensor": {"kind": "ccd", "rows": 256, "columns": 256, "pitch_m": 5e-6, "fill_factor": 1.0},
+    # method monte_carlo: the default planner ("auto") would use the zone plate's closed form, no samples
+    "sampling": {"sampler": "jittered", "samples_per_pixel": 16, "seed": 0, "method": "monte_carlo"},
+    "output_quantity": "filtered_radiance",
+}
 BODY_AUTO = {**BODY, "sampling": {**BODY["sampling"], "method": "auto"}}
 # (label, format, body): the targets apply to the Monte Carlo json row
 RUNS = [("json", "json", BODY), ("exr", "exr", BODY), ("json, method auto", "json", BODY_AUTO)]
@@ -95,10 +95,19 @@ def measure(client: httpx.Client, fmt: str, body: dict, n: int, server_pid: int)
         loads.append(np.nan if load is None else load)
     lat, loads = np.array(lat), np.array(loads)
     clean = ~(loads >= CLEAN_LOAD)
-    return dict(median=float(np.median(lat)), p90=float(np.percentile(lat, 90)), max=float(lat.max()),
-                min=float(lat.min()), server_median=float(np.nanmedian(server)), size=size, method=method,
-                samples=used, load=float(np.nanmean(loads)) if np.isfinite(loads).any() else None,
-                clean=int(clean.sum()), clean_median=float(np.median(lat[clean])) if clean.any() else None)
+    return dict(
+        median=float(np.median(lat)),
+        p90=float(np.percentile(lat, 90)),
+        max=float(lat.max()),
+        min=float(lat.min()),
+        server_median=float(np.nanmedian(server)),
+        size=size,
+        method=method,
+        samples=used,
+        load=float(np.nanmean(loads)) if np.isfinite(loads).any() else None,
+        clean=int(clean.sum()),
+        clean_median=float(np.median(lat[clean])) if clean.any() else None,
+    )
 
 
 def main() -> None:
@@ -123,8 +132,11 @@ def main() -> None:
             for label, fmt, body in RUNS:
                 results[label] = measure(client, fmt, body, args.requests, proc.pid)
                 r = results[label]
-                print(f"{label}: median {r['median']:.1f} ms, p90 {r['p90']:.1f} ms, max {r['max']:.1f} ms, "
-                      f"server {r['server_median']:.1f} ms, {r['size']} bytes", flush=True)
+                print(
+                    f"{label}: median {r['median']:.1f} ms, p90 {r['p90']:.1f} ms, max {r['max']:.1f} ms, "
+                    f"server {r['server_median']:.1f} ms, {r['size']} bytes",
+                    flush=True,
+                )
     finally:
         if proc.poll() is None:
             proc.terminate()
@@ -139,35 +151,67 @@ def main() -> None:
 
     rows = []
     for label, r in results.items():
-        verdict = (("met" if r["median"] <= TARGET_MEDIAN_MS else "MISSED") if label == "json" else "–")
+        verdict = ("met" if r["median"] <= TARGET_MEDIAN_MS else "MISSED") if label == "json" else "–"
         what = "–" if r["method"] is None else f"{r['method']}, {r['samples']} samples"
-        rows.append([label, what, args.requests, r["median"], r["p90"], r["max"], r["min"], r["server_median"],
-                     r["median"] - r["server_median"], r["size"] / 1024.0, r["load"], r["clean"], r["clean_median"],
-                     verdict])
-    table = md_table(["format", "plan (from the json body)", "requests", "median ms", "p90 ms", "max ms", "min ms",
-                      "server simulation median ms", "median − simulation ms (encode + HTTP)",
-                      "response KiB", "bg load (mean)", "clean requests", "median of clean ms",
-                      f"median ≤ {TARGET_MEDIAN_MS:g} ms"], rows)
-    body = "\n".join([
-        "## HTTP latency (`bench_http.py`)",
-        "",
-        *env,
-        load_line(quiet, during),
-        f"- `python -m service serve --host {HOST}` (uvicorn, default limits), client httpx on loopback, "
-        f"one connection, sequential requests; {WARMUP} warm-ups then {args.requests} timed per format; "
-        f"server start-up to healthy {startup:.2f} s",
-        "- request: POST /v1/captures, 256×256 CCD (5 µm, fill 1), zone plate k = 3e9 rad/m² (offset 0, "
-        "amplitude 1), jittered, 16 spp (1 048 576 samples), sampling.method monte_carlo, filtered_radiance; the last "
-        "row sends the same request with method auto, where the planner integrates the zone plate in closed form "
-        "(no samples) — for reference, no target",
-        f"- bg load: mean cores used by other processes during the timed requests (the server's own CPU "
-        f"excluded); clean requests: those timed under {CLEAN_LOAD} cores of background load; the script waits "
-        "up to 30 s for quiet before each block",
-        "- latency: client wall time from send to full body received; server simulation = "
-        "`X-Sensorium-Timing-s` (engine.capture only; the rest is encoding, validation and HTTP)",
-        "",
-        table,
-    ])
+        rows.append(
+            [
+                label,
+                what,
+                args.requests,
+                r["median"],
+                r["p90"],
+                r["max"],
+                r["min"],
+                r["server_median"],
+                r["median"] - r["server_median"],
+                r["size"] / 1024.0,
+                r["load"],
+                r["clean"],
+                r["clean_median"],
+                verdict,
+            ]
+        )
+    table = md_table(
+        [
+            "format",
+            "plan (from the json body)",
+            "requests",
+            "median ms",
+            "p90 ms",
+            "max ms",
+            "min ms",
+            "server simulation median ms",
+            "median − simulation ms (encode + HTTP)",
+            "response KiB",
+            "bg load (mean)",
+            "clean requests",
+            "median of clean ms",
+            f"median ≤ {TARGET_MEDIAN_MS:g} ms",
+        ],
+        rows,
+    )
+    body = "\n".join(
+        [
+            "## HTTP latency (`bench_http.py`)",
+            "",
+            *env,
+            load_line(quiet, during),
+            f"- `python -m service serve --host {HOST}` (uvicorn, default limits), client httpx on loopback, "
+            f"one connection, sequential requests; {WARMUP} warm-ups then {args.requests} timed per format; "
+            f"server start-up to healthy {startup:.2f} s",
+            "- request: POST /v1/captures, 256×256 CCD (5 µm, fill 1), zone plate k = 3e9 rad/m² (offset 0, "
+            "amplitude 1), jittered, 16 spp (1 048 576 samples), sampling.method monte_carlo, filtered_radiance; the last "
+            "row sends the same request with method auto, where the planner integrates the zone plate in closed form "
+            "(no samples) — for reference, no target",
+            f"- bg load: mean cores used by other processes during the timed requests (the server's own CPU "
+            f"excluded); clean requests: those timed under {CLEAN_LOAD} cores of background load; the script waits "
+            "up to 30 s for quiet before each block",
+            "- latency: client wall time from send to full body received; server simulation = "
+            "`X-Sensorium-Timing-s` (engine.capture only; the rest is encoding, validation and HTTP)",
+            "",
+            table,
+        ]
+    )
     print()
     print(body)
     write_section("http", body)

@@ -17,38 +17,70 @@ import math
 import time
 
 import numpy as np
-
 from _common import LoadMonitor, environment_lines, load_line, md_table, wait_for_quiet, write_section
 
 from service import app as engine
+
 SENSOR = {"kind": "ccd", "rows": 64, "columns": 64, "pitch_m": 5e-6}
 SPPS = (4, 16, 64)
 
 CASES = {
     "static grey zone plate": {
         "scene": {"kind": "zone_plate", "k": 1.5e9, "amplitude": 0.5, "offset": 0.5},
-        "exact": True, "range": 1.0},
+        "exact": True,
+        "range": 1.0,
+    },
     "moving edge (motion blur)": {
-        "scene": {"kind": "slanted_edge", "angle_deg": 5.0, "contrast": 0.8, "mean_radiance": 1.0,
-                  "velocity_m_s": [0.01, 0.0]},
-        "exposure_s": 0.004, "range": 1.6},
+        "scene": {
+            "kind": "slanted_edge",
+            "angle_deg": 5.0,
+            "contrast": 0.8,
+            "mean_radiance": 1.0,
+            "velocity_m_s": [0.01, 0.0],
+        },
+        "exposure_s": 0.004,
+        "range": 1.6,
+    },
     "defocused thin lens": {
         "scene": {"kind": "checkerboard", "square_m": 4e-3, "low": 0.1, "high": 1.0},
-        "optics": {"kind": "thin_lens", "focal_length_m": 0.02, "f_number": 2.0, "focus_distance_m": 2.0,
-                   "scene_distance_m": 1.0}, "range": 0.9},
+        "optics": {
+            "kind": "thin_lens",
+            "focal_length_m": 0.02,
+            "f_number": 2.0,
+            "focus_distance_m": 2.0,
+            "scene_distance_m": 1.0,
+        },
+        "range": 0.9,
+    },
     "spectral flickering zone plate": {
-        "scene": {"kind": "zone_plate", "k": 1.5e9, "amplitude": 0.5, "offset": 0.5,
-                  "flicker": {"frequency_hz": 100.0, "modulation": 0.8},
-                  "spectrum": {"kind": "illuminant", "name": "A", "luminance_cd_m2": 100}},
-        "exposure_s": 0.003, "range": None},
+        "scene": {
+            "kind": "zone_plate",
+            "k": 1.5e9,
+            "amplitude": 0.5,
+            "offset": 0.5,
+            "flicker": {"frequency_hz": 100.0, "modulation": 0.8},
+            "spectrum": {"kind": "illuminant", "name": "A", "luminance_cd_m2": 100},
+        },
+        "exposure_s": 0.003,
+        "range": None,
+    },
 }
 
 
 def request(case, spp, planner, seed=0):
-    req = {"scene": copy.deepcopy(case["scene"]), "sensor": dict(SENSOR),
-           "exposure_s": case.get("exposure_s", 0.01), "optics": case.get("optics"),
-           "sampling": {"sampler": "jittered", "samples_per_pixel": spp, "seed": seed, "planner": planner,
-                        "method": "auto" if planner else "monte_carlo"}}
+    req = {
+        "scene": copy.deepcopy(case["scene"]),
+        "sensor": dict(SENSOR),
+        "exposure_s": case.get("exposure_s", 0.01),
+        "optics": case.get("optics"),
+        "sampling": {
+            "sampler": "jittered",
+            "samples_per_pixel": spp,
+            "seed": seed,
+            "planner": planner,
+            "method": "auto" if planner else "monte_carlo",
+        },
+    }
     return req
 
 
@@ -90,17 +122,31 @@ def main():
                 t_target = float(np.exp((np.log(target) - slope[1]) / slope[0]))
             else:
                 t_target = math.inf
-            rows.append([name, "on" if planner else "off", dims] +
-                        [f"{t * 1e3:.0f} ms / {e / rng:.1e}" for t, e in zip(times, errs)] +
-                        [f"{t_target:.3g} s" if math.isfinite(t_target) else "–", ref_note])
-    header = ["case", "planner", "sampled"] + [f"spp {n}: time / rel. RMSE" for n in SPPS] + [
-        "time to RMSE 1e-3·range", "reference"]
+            rows.append(
+                [name, "on" if planner else "off", dims]
+                + [f"{t * 1e3:.0f} ms / {e / rng:.1e}" for t, e in zip(times, errs)]
+                + [f"{t_target:.3g} s" if math.isfinite(t_target) else "–", ref_note]
+            )
+    header = (
+        ["case", "planner", "sampled"]
+        + [f"spp {n}: time / rel. RMSE" for n in SPPS]
+        + ["time to RMSE 1e-3·range", "reference"]
+    )
     table = md_table(header, rows)
-    body = "\n".join(["## Planner: speed against error (bench_planner.py)", "", *environment_lines(),
-                      load_line(quiet, mon.foreign_cores()), "",
-                      "64 × 64 CCD, 5 µm pixels, jittered sampler, 4 replicates. RMSE relative to the signal range. "
-                      "`time to RMSE` is read off the sweep (0 samples = closed form) or extrapolated on its "
-                      "log–log line.", "", table])
+    body = "\n".join(
+        [
+            "## Planner: speed against error (bench_planner.py)",
+            "",
+            *environment_lines(),
+            load_line(quiet, mon.foreign_cores()),
+            "",
+            "64 × 64 CCD, 5 µm pixels, jittered sampler, 4 replicates. RMSE relative to the signal range. "
+            "`time to RMSE` is read off the sweep (0 samples = closed form) or extrapolated on its "
+            "log–log line.",
+            "",
+            table,
+        ]
+    )
     print(body)
     write_section("planner", body)
 

@@ -19,10 +19,10 @@ import time
 
 import _common  # noqa: F401
 import numpy as np
+from _common import HERE, environment_lines, md_table
 from scipy.spatial import cKDTree
 from scipy.stats import qmc
 
-from _common import HERE, environment_lines, md_table
 from service.engine.poisson import poisson_disk_points, radius_for_count
 
 
@@ -39,17 +39,24 @@ def run(method, count, repeats, seed=1):
     X, Y = np.meshgrid(g, g)
     gap, _ = tree.query(np.stack([X.ravel(), Y.ravel()], -1))
     n = res.count
-    return {"method": method, "target": count, "points": n, "seconds": best, "points_per_s": n / best,
-            "theta": n * math.pi * res.radius ** 2 / 4, "rel_radius": res.radius / math.sqrt(2 / (math.sqrt(3) * n)),
-            "min_dist_over_r": float(d[:, 1].min() / res.radius), "max_gap_over_r": float(gap.max() / res.radius)}
+    return {
+        "method": method,
+        "target": count,
+        "points": n,
+        "seconds": best,
+        "points_per_s": n / best,
+        "theta": n * math.pi * res.radius**2 / 4,
+        "rel_radius": res.radius / math.sqrt(2 / (math.sqrt(3) * n)),
+        "min_dist_over_r": float(d[:, 1].min() / res.radius),
+        "max_gap_over_r": float(gap.max() / res.radius),
+    }
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    cases = [("cells", 100_000), ("cells", 1_000_000), ("parallel", 100_000), ("bridson", 100_000),
-             ("dart", 10_000)]
+    cases = [("cells", 100_000), ("cells", 1_000_000), ("parallel", 100_000), ("bridson", 100_000), ("dart", 10_000)]
     if args.quick:
         cases = [("parallel", 10_000), ("parallel", 100_000), ("bridson", 5_000), ("dart", 5_000)]
     poisson_disk_points(count=1000, method="cells")  # compile (or load the cached) numba kernels first
@@ -59,16 +66,41 @@ def main():
     t = time.perf_counter()
     pts = qmc.PoissonDisk(d=2, radius=r, ncandidates=30, seed=1).fill_space()
     dt = time.perf_counter() - t
-    rows.append({"method": "scipy qmc.PoissonDisk", "target": 3000, "points": len(pts), "seconds": dt,
-                 "points_per_s": len(pts) / dt, "theta": len(pts) * math.pi * r * r / 4,
-                 "rel_radius": r / math.sqrt(2 / (math.sqrt(3) * len(pts))), "min_dist_over_r": float("nan"),
-                 "max_gap_over_r": float("nan")})
+    rows.append(
+        {
+            "method": "scipy qmc.PoissonDisk",
+            "target": 3000,
+            "points": len(pts),
+            "seconds": dt,
+            "points_per_s": len(pts) / dt,
+            "theta": len(pts) * math.pi * r * r / 4,
+            "rel_radius": r / math.sqrt(2 / (math.sqrt(3) * len(pts))),
+            "min_dist_over_r": float("nan"),
+            "max_gap_over_r": float("nan"),
+        }
+    )
     print("## Poisson-disk generators (`bench_poisson.py`)\n")
     print("\n".join(environment_lines()))
     print("- periodic unit square, best wall time of 3 runs (1 for the slow methods), single process\n")
-    print(md_table(["method", "target N", "N", "s", "points/s", "θ = Nπr²/4", "r/r_hex", "min d / r", "max gap / r"],
-                   [[x["method"], x["target"], x["points"], x["seconds"], x["points_per_s"], x["theta"],
-                     x["rel_radius"], x["min_dist_over_r"], x["max_gap_over_r"]] for x in rows]))
+    print(
+        md_table(
+            ["method", "target N", "N", "s", "points/s", "θ = Nπr²/4", "r/r_hex", "min d / r", "max gap / r"],
+            [
+                [
+                    x["method"],
+                    x["target"],
+                    x["points"],
+                    x["seconds"],
+                    x["points_per_s"],
+                    x["theta"],
+                    x["rel_radius"],
+                    x["min_dist_over_r"],
+                    x["max_gap_over_r"],
+                ]
+                for x in rows
+            ],
+        )
+    )
     out = HERE / "out"
     out.mkdir(exist_ok=True)
     (out / "bench_poisson.json").write_text(json.dumps(rows, indent=1))

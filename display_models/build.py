@@ -36,8 +36,9 @@ def build_basis(spec, prefix: str = "display") -> cm.Basis:
     try:
         if isinstance(prim, str):
             return cm.display_basis(prim, spec.peak_luminance_cd_m2, ambient)
-        spd = tuple(Spectrum(prim.wavelengths_nm, getattr(prim, c), name=f"table [{c}]")
-                    for c in ("red", "green", "blue"))
+        spd = tuple(
+            Spectrum(prim.wavelengths_nm, getattr(prim, c), name=f"table [{c}]") for c in ("red", "green", "blue")
+        )
         return cm.display_basis(spd, None if prim.absolute else spec.peak_luminance_cd_m2, ambient, name="table")
     except ValueError as exc:
         raise InputError(prefix + ".primaries", str(exc)) from None
@@ -58,42 +59,62 @@ def build_model(spec, rows: int, columns: int, basis: cm.Basis, prefix: str = "d
         if spec.kind == "sample_and_hold":
             return SampleAndHold(fill_factor=spec.fill_factor, strobe_duty=spec.strobe_duty, **common)
         if spec.kind == "crt":
-            return CRT(spot_sigma_x=spec.spot_sigma_x, spot_sigma_y=spec.spot_sigma_y, mask_kind=spec.mask,
-                       mask_pitch_m=spec.mask_pitch_m, mask_open_fraction=spec.mask_open_fraction,
-                       mask_offset_m=tuple(spec.mask_offset_m), phosphor_decay_s=tuple(spec.phosphor_decay_s),
-                       vertical_blanking=spec.vertical_blanking, horizontal_blanking=spec.horizontal_blanking,
-                       **common)
+            return CRT(
+                spot_sigma_x=spec.spot_sigma_x,
+                spot_sigma_y=spec.spot_sigma_y,
+                mask_kind=spec.mask,
+                mask_pitch_m=spec.mask_pitch_m,
+                mask_open_fraction=spec.mask_open_fraction,
+                mask_offset_m=tuple(spec.mask_offset_m),
+                phosphor_decay_s=tuple(spec.phosphor_decay_s),
+                vertical_blanking=spec.vertical_blanking,
+                horizontal_blanking=spec.horizontal_blanking,
+                **common,
+            )
         if spec.kind == "subpixel":
-            return SubpixelPanel(layout=spec.layout, aperture=tuple(spec.aperture), strobe_duty=spec.strobe_duty,
-                                 **common)
+            return SubpixelPanel(
+                layout=spec.layout, aperture=tuple(spec.aperture), strobe_duty=spec.strobe_duty, **common
+            )
     except ValueError as exc:
         raise InputError(prefix, str(exc)) from None
     try:
-        return FilterDisplay(filter_name=spec.filter, filter_params=dict(spec.filter_params),
-                             clip_negative=spec.clip_negative, strobe_duty=spec.strobe_duty, **common)
+        return FilterDisplay(
+            filter_name=spec.filter,
+            filter_params=dict(spec.filter_params),
+            clip_negative=spec.clip_negative,
+            strobe_duty=spec.strobe_duty,
+            **common,
+        )
     except ValueError as exc:
         raise InputError(prefix + ".filter_params", str(exc)) from None
 
 
-def build_emission(spec, image_spec, code: np.ndarray, *, motion=(0.0, 0.0), tracking=(0.0, 0.0),
-                   prefix: str = "display") -> DisplayEmission:
+def build_emission(
+    spec, image_spec, code: np.ndarray, *, motion=(0.0, 0.0), tracking=(0.0, 0.0), prefix: str = "display"
+) -> DisplayEmission:
     """The time-varying emitted light of ``spec`` showing code values ``code`` (H, W, 3) in [0, 1]."""
     basis = build_basis(spec, prefix)
     model = build_model(spec, code.shape[0], code.shape[1], basis, prefix)
     drives = linear_drives(code, image_spec, spec, basis)
-    return DisplayEmission(model, drives, motion_px_s=tuple(motion), tracking_px_s=tuple(tracking),
-                           ambient=basis.K == 4)
+    return DisplayEmission(
+        model, drives, motion_px_s=tuple(motion), tracking_px_s=tuple(tracking), ambient=basis.K == 4
+    )
 
 
 def build_scene(scene_spec, code: np.ndarray) -> DisplayEmission:
     """A display scene (``scene.kind = "display"``) showing code values ``code`` (H, W, 3) in [0, 1], the
     decoded ``scene_spec.image``."""
-    em = build_emission(scene_spec.display, scene_spec.image, code, motion=scene_spec.motion_px_per_s,
-                        tracking=scene_spec.tracking_px_per_s, prefix="scene.display")
+    em = build_emission(
+        scene_spec.display,
+        scene_spec.image,
+        code,
+        motion=scene_spec.motion_px_per_s,
+        tracking=scene_spec.tracking_px_per_s,
+        prefix="scene.display",
+    )
     if scene_spec.temporal == "frame_average":
         if em.moving or em.tracked:
-            raise InputError("scene.temporal", "frame_average needs no content motion or tracking "
-                                               "(use time_varying)")
+            raise InputError("scene.temporal", "frame_average needs no content motion or tracking (use time_varying)")
         return em.frame_average()
     return em
 

@@ -118,8 +118,8 @@ def _synthetic_srgb_relative() -> tuple:
     """
     lam = np.arange(360.0, 831.0, 1.0)
     g = [np.exp(-0.5 * ((lam - c) / 15.0) ** 2) for c in (460.0, 540.0, 620.0)]
-    G = np.stack([xyz_of(Spectrum(lam, gi)) for gi in g], axis=1)   # (3 xyz, 3 gaussians)
-    w = np.linalg.solve(G, rgb_to_xyz_matrix("sRGB"))               # (3 gaussians, 3 primaries)
+    G = np.stack([xyz_of(Spectrum(lam, gi)) for gi in g], axis=1)  # (3 xyz, 3 gaussians)
+    w = np.linalg.solve(G, rgb_to_xyz_matrix("sRGB"))  # (3 gaussians, 3 primaries)
     if np.any(w < 0):  # pragma: no cover - checked by the tests
         raise RuntimeError("synthetic sRGB primaries need negative weights")
     out = []
@@ -136,12 +136,13 @@ def preset_primaries(name: str) -> tuple:
     try:
         m = colour.MSDS_DISPLAY_PRIMARIES[name]
     except KeyError:
-        raise ValueError(f"unknown primaries {name!r}; known: {', '.join(PRIMARY_PRESETS)} "
-                         "or a table {wavelengths_nm, red, green, blue}") from None
+        raise ValueError(
+            f"unknown primaries {name!r}; known: {', '.join(PRIMARY_PRESETS)} "
+            "or a table {wavelengths_nm, red, green, blue}"
+        ) from None
     w = np.asarray(m.wavelengths, dtype=np.float64)
     v = np.nan_to_num(np.asarray(m.values, dtype=np.float64))
-    return tuple(Spectrum(w, np.maximum(v[:, k], 0.0), name=f"{name} [{lab}]")
-                 for k, lab in enumerate(m.labels))
+    return tuple(Spectrum(w, np.maximum(v[:, k], 0.0), name=f"{name} [{lab}]") for k, lab in enumerate(m.labels))
 
 
 @dataclass(frozen=True)
@@ -150,7 +151,7 @@ class Basis:
 
     spectra: tuple
     names: tuple
-    white_luminance_cd_m2: float   # luminance of full drive (1, 1, 1) of the primaries
+    white_luminance_cd_m2: float  # luminance of full drive (1, 1, 1) of the primaries
     primaries_name: str
 
     @property

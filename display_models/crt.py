@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-
 from .emission import DisplayModel, EmitterType
 from .kernels import GaussianKernel
 from .masks import ApertureGrille, ShadowMask
@@ -80,15 +79,21 @@ class CRT(DisplayModel):
         if self.spot_sigma_x <= 0 or self.spot_sigma_y <= 0:
             raise ValueError("spot sigmas must be positive")
         self.frame_period_s = 1.0 / self.refresh_hz
-        self.scan = ScanTiming(self.frame_period_s, self.rows, self.columns, self.vertical_blanking,
-                               self.horizontal_blanking)
+        self.scan = ScanTiming(
+            self.frame_period_s, self.rows, self.columns, self.vertical_blanking, self.horizontal_blanking
+        )
         if self.mask_kind == "shadow_mask":
-            self.mask = ShadowMask(self.mask_pitch_m, 0.6 if self.mask_open_fraction is None else self.mask_open_fraction,
-                                   tuple(self.mask_offset_m))
+            self.mask = ShadowMask(
+                self.mask_pitch_m,
+                0.6 if self.mask_open_fraction is None else self.mask_open_fraction,
+                tuple(self.mask_offset_m),
+            )
         elif self.mask_kind == "aperture_grille":
-            self.mask = ApertureGrille(self.mask_pitch_m,
-                                       0.8 if self.mask_open_fraction is None else self.mask_open_fraction,
-                                       tuple(self.mask_offset_m))
+            self.mask = ApertureGrille(
+                self.mask_pitch_m,
+                0.8 if self.mask_open_fraction is None else self.mask_open_fraction,
+                tuple(self.mask_offset_m),
+            )
         elif self.mask_kind == "none":
             self.mask = None
         else:
@@ -96,15 +101,18 @@ class CRT(DisplayModel):
         kx = GaussianKernel(self.spot_sigma_x * self.pitch_m)
         ky = GaussianKernel(self.spot_sigma_y * self.pitch_m)
         tp = self.scan.pixel_time_s
-        self._emitters = [EmitterType(k, (0.0, 0.0), kx, ky,
-                                      PhosphorResponse(float(self.phosphor_decay_s[k]), tp, self.frame_period_s))
-                          for k in range(3)]
+        self._emitters = [
+            EmitterType(
+                k, (0.0, 0.0), kx, ky, PhosphorResponse(float(self.phosphor_decay_s[k]), tp, self.frame_period_s)
+            )
+            for k in range(3)
+        ]
 
     def emitters(self):
         return self._emitters
 
     def render(self, drives):
-        p2 = self.pitch_m ** 2
+        p2 = self.pitch_m**2
         return [drives[..., k] * p2 for k in range(3)]
 
     def spot_fourier(self, fx, fy):
@@ -113,10 +121,20 @@ class CRT(DisplayModel):
         return e.kx.fourier(fx) * e.ky.fourier(fy)
 
     def describe(self):
-        d = {**super().describe(), "spot_sigma_px": [self.spot_sigma_x, self.spot_sigma_y],
-             "mask": self.mask_kind, "phosphor_decay_s": list(self.phosphor_decay_s),
-             "line_time_s": self.scan.line_time_s, "pixel_time_s": self.scan.pixel_time_s}
+        d = {
+            **super().describe(),
+            "spot_sigma_px": [self.spot_sigma_x, self.spot_sigma_y],
+            "mask": self.mask_kind,
+            "phosphor_decay_s": list(self.phosphor_decay_s),
+            "line_time_s": self.scan.line_time_s,
+            "pixel_time_s": self.scan.pixel_time_s,
+        }
         if self.mask is not None:
-            d.update({"mask_pitch_m": self.mask_pitch_m, "mask_open_fraction": self.mask.open_fraction,
-                      "mask_horizontal_period_m": self.mask.horizontal_period_m})
+            d.update(
+                {
+                    "mask_pitch_m": self.mask_pitch_m,
+                    "mask_open_fraction": self.mask.open_fraction,
+                    "mask_horizontal_period_m": self.mask.horizontal_period_m,
+                }
+            )
         return d

@@ -29,7 +29,6 @@ velocity u px/s, so the light it sees at its coordinate x at time t is the displ
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -38,19 +37,19 @@ from service.engine.scenes import Scene
 from .kernels import Kernel1D
 from .timing import HoldTiming, PhosphorResponse, ScanTiming
 
-CHUNK_ELEMENTS = 1 << 21   # (samples × window) elements per vectorised block: bounds working memory
-MAX_PAST_FRAMES = 64       # CRT with moving content: explicit past frames before the periodic tail
+CHUNK_ELEMENTS = 1 << 21  # (samples × window) elements per vectorised block: bounds working memory
+MAX_PAST_FRAMES = 64  # CRT with moving content: explicit past frames before the periodic tail
 
 
 @dataclass(frozen=True)
 class EmitterType:
     """Geometry of one kind of emitter (a primary's box pixel, subpixel or beam spot)."""
 
-    primary: int                 # 0, 1, 2 = R, G, B
-    offset_m: tuple              # (o_x, o_y) from the pixel centre, metres
+    primary: int  # 0, 1, 2 = R, G, B
+    offset_m: tuple  # (o_x, o_y) from the pixel centre, metres
     kx: Kernel1D
     ky: Kernel1D
-    phosphor: Optional[PhosphorResponse] = None
+    phosphor: PhosphorResponse | None = None
 
 
 class DisplayModel:
@@ -60,10 +59,10 @@ class DisplayModel:
     rows: int
     columns: int
     pitch_m: float
-    basis: object                # colour_model.Basis
+    basis: object  # colour_model.Basis
     frame_period_s: float
-    hold: Optional[HoldTiming] = None
-    scan: Optional[ScanTiming] = None
+    hold: HoldTiming | None = None
+    scan: ScanTiming | None = None
     mask = None
     clip_negative = False
 
@@ -77,7 +76,7 @@ class DisplayModel:
     @property
     def pixel_emission_area_m2(self) -> float:
         """∫ over a pixel's emitters of c_k per unit drive (m²): p² (light conserved per pixel) unless stated."""
-        return self.pitch_m ** 2
+        return self.pitch_m**2
 
     @property
     def panel_half_extent_m(self) -> tuple[float, float]:
@@ -87,8 +86,13 @@ class DisplayModel:
         return False
 
     def describe(self) -> dict:
-        return {"kind": self.kind, "rows": self.rows, "columns": self.columns, "pitch_m": self.pitch_m,
-                "frame_period_s": self.frame_period_s}
+        return {
+            "kind": self.kind,
+            "rows": self.rows,
+            "columns": self.columns,
+            "pitch_m": self.pitch_m,
+            "frame_period_s": self.frame_period_s,
+        }
 
 
 class DisplayEmission(Scene):
@@ -96,9 +100,17 @@ class DisplayEmission(Scene):
 
     units = "dimensionless coefficients of spectral_basis (W·sr⁻¹·m⁻²·nm⁻¹ per unit)"
 
-    def __init__(self, model: DisplayModel, drives: np.ndarray, *, motion_px_s=(0.0, 0.0),
-                 tracking_px_s=(0.0, 0.0), mode: str = "time_varying", instant_s: float | None = None,
-                 ambient: bool = False):
+    def __init__(
+        self,
+        model: DisplayModel,
+        drives: np.ndarray,
+        *,
+        motion_px_s=(0.0, 0.0),
+        tracking_px_s=(0.0, 0.0),
+        mode: str = "time_varying",
+        instant_s: float | None = None,
+        ambient: bool = False,
+    ):
         self.model = model
         self.drives = np.ascontiguousarray(drives, dtype=np.float64)
         self.motion = (float(motion_px_s[0]), float(motion_px_s[1]))
@@ -131,8 +143,7 @@ class DisplayEmission(Scene):
 
     def _time_dependent(self) -> bool:
         m = self.model
-        return (self.moving or self.tracked or m.scan is not None
-                or (m.hold is not None and m.hold.varies_in_time))
+        return self.moving or self.tracked or m.scan is not None or (m.hold is not None and m.hold.varies_in_time)
 
     @property
     def varies_in(self):
@@ -163,8 +174,9 @@ class DisplayEmission(Scene):
                 yf = yf + self.tracking[1] * self.model.pitch_m * self.instant_s
             out = self._field(xf, yf, self._static)
         else:
-            tf = np.zeros(xf.shape) if t is None else np.broadcast_to(np.asarray(t, dtype=np.float64),
-                                                                     shape).reshape(-1)
+            tf = (
+                np.zeros(xf.shape) if t is None else np.broadcast_to(np.asarray(t, dtype=np.float64), shape).reshape(-1)
+            )
             if self.tracked:
                 xf = xf + self.tracking[0] * self.model.pitch_m * tf
                 yf = yf + self.tracking[1] * self.model.pitch_m * tf
@@ -181,7 +193,7 @@ class DisplayEmission(Scene):
         """A bound (lo, hi) on the coefficients."""
         m = self.model
         dmax = float(self.drives.max()) if self.drives.size else 0.0
-        p2 = m.pitch_m ** 2
+        p2 = m.pitch_m**2
         peak_k = 0.0
         for e in self._emitters:
             kx = float(np.max(np.abs(e.kx.value(np.linspace(-e.kx.radius_m, e.kx.radius_m, 257)))))
@@ -221,25 +233,45 @@ class DisplayEmission(Scene):
         out = self._box(*a, self._static)
         if self.ambient:
             hx, hy = m.panel_half_extent_m
-            cov = (np.clip(np.minimum(a[1], hx) - np.maximum(a[0], -hx), 0, None)
-                   * np.clip(np.minimum(a[3], hy) - np.maximum(a[2], -hy), 0, None))
+            cov = np.clip(np.minimum(a[1], hx) - np.maximum(a[0], -hx), 0, None) * np.clip(
+                np.minimum(a[3], hy) - np.maximum(a[2], -hy), 0, None
+            )
             out = np.concatenate([out, (cov / ((a[1] - a[0]) * (a[3] - a[2])))[:, None]], axis=1)
         return out.reshape(shape + (out.shape[-1],))
 
     # ------------------------------------------------------------ derived scenes
-    def frame_average(self) -> "DisplayEmission":
+    def frame_average(self) -> DisplayEmission:
         """The exact average over one frame period (static)."""
-        return DisplayEmission(self.model, self.drives, motion_px_s=self.motion, tracking_px_s=self.tracking,
-                               mode="frame_average", ambient=self.ambient)
+        return DisplayEmission(
+            self.model,
+            self.drives,
+            motion_px_s=self.motion,
+            tracking_px_s=self.tracking,
+            mode="frame_average",
+            ambient=self.ambient,
+        )
 
-    def at_time(self, t_s: float) -> "DisplayEmission":
+    def at_time(self, t_s: float) -> DisplayEmission:
         """The instantaneous emission at time ``t_s`` (static)."""
-        return DisplayEmission(self.model, self.drives, motion_px_s=self.motion, tracking_px_s=self.tracking,
-                               mode="instant", instant_s=float(t_s), ambient=self.ambient)
+        return DisplayEmission(
+            self.model,
+            self.drives,
+            motion_px_s=self.motion,
+            tracking_px_s=self.tracking,
+            mode="instant",
+            instant_s=float(t_s),
+            ambient=self.ambient,
+        )
 
-    def with_mode(self, mode: str) -> "DisplayEmission":
-        return DisplayEmission(self.model, self.drives, motion_px_s=self.motion, tracking_px_s=self.tracking,
-                               mode=mode, ambient=self.ambient)
+    def with_mode(self, mode: str) -> DisplayEmission:
+        return DisplayEmission(
+            self.model,
+            self.drives,
+            motion_px_s=self.motion,
+            tracking_px_s=self.tracking,
+            mode=mode,
+            ambient=self.ambient,
+        )
 
     # ------------------------------------------------------------ frames
     def frame_drives(self, n: int) -> np.ndarray:
@@ -272,9 +304,9 @@ class DisplayEmission(Scene):
             f = float(m.hold.factor(np.array(t))) if m.hold is not None else 1.0
             return [a * f for a in self._amplitudes(n)]
         t_rc = m.scan.excitation_times()
-        since = t - t_rc                     # time since the frame-0 excitation of each pixel
+        since = t - t_rc  # time since the frame-0 excitation of each pixel
         n_rc = np.floor(since / T).astype(np.int64)
-        s = since - n_rc * T                 # ∈ [0, T)
+        s = since - n_rc * T  # ∈ [0, T)
         out = []
         for idx, e in enumerate(self._emitters):
             ph = e.phosphor

@@ -38,7 +38,7 @@ class FilterDisplay(DisplayModel):
     hold: HoldTiming = field(init=False)
 
     def __post_init__(self):
-        self.filt = make_filter(self.filter_name, **dict(self.filter_params))   # ValueError names the problem
+        self.filt = make_filter(self.filter_name, **dict(self.filter_params))  # ValueError names the problem
         self.frame_period_s = 1.0 / self.refresh_hz
         self.hold = HoldTiming(self.frame_period_s, self.strobe_duty)
         k = FilterKernel(self.filt, self.pitch_m)
@@ -50,13 +50,18 @@ class FilterDisplay(DisplayModel):
         return self._emitters
 
     def render(self, drives):
-        p2 = self.pitch_m ** 2
+        p2 = self.pitch_m**2
         return [drives[..., k] * p2 for k in range(3)]
 
     def has_negative_lobes(self) -> bool:
         return self._negative
 
     def describe(self):
-        return {**super().describe(), "filter": self.filt.name, "filter_params": dict(self.filter_params),
-                "filter_radius_px": float(self.filt.radius), "negative_lobes": self._negative,
-                "clip_negative": self.clip_negative}
+        return {
+            **super().describe(),
+            "filter": self.filt.name,
+            "filter_params": dict(self.filter_params),
+            "filter_radius_px": float(self.filt.radius),
+            "negative_lobes": self._negative,
+            "clip_negative": self.clip_negative,
+        }

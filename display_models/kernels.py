@@ -141,5 +141,9 @@ class FilterKernel(Kernel1D):
         d0 = self._h(np.nextafter(x[j], np.inf)) / total
         d1 = self._h(np.nextafter(x[j + 1], -np.inf)) / total
         t2, t3 = t * t, t * t * t
-        return ((2 * t3 - 3 * t2 + 1) * c[j] + (t3 - 2 * t2 + t) * h * d0
-                + (-2 * t3 + 3 * t2) * c[j + 1] + (t3 - t2) * h * d1)
+        return (
+            (2 * t3 - 3 * t2 + 1) * c[j]
+            + (t3 - 2 * t2 + t) * h * d0
+            + (-2 * t3 + 3 * t2) * c[j + 1]
+            + (t3 - t2) * h * d1
+        )

@@ -30,7 +30,7 @@ MAX_DOT_FRACTION = math.pi / (2.0 * math.sqrt(3.0))  # touching dots on a triang
 @dataclass(frozen=True)
 class ShadowMask:
     pitch_m: float
-    open_fraction: float = 0.6       # fraction of the screen covered by phosphor dots (all colours)
+    open_fraction: float = 0.6  # fraction of the screen covered by phosphor dots (all colours)
     offset_m: tuple = (0.0, 0.0)
     kind = "shadow_mask"
 
@@ -70,7 +70,7 @@ class ShadowMask:
             better = d2 < best
             best = np.where(better, d2, best)
             colour = np.where(better, np.mod(i + 2 * j, 3).astype(np.int64), colour)
-        return np.where(best < self.dot_radius_m ** 2, colour, -1)
+        return np.where(best < self.dot_radius_m**2, colour, -1)
 
     def weights(self, x, y):
         """(..., 3) M_k(x, y): 1/f_k = 3/open_fraction on colour k's dots, 0 elsewhere."""
@@ -81,7 +81,7 @@ class ShadowMask:
 @dataclass(frozen=True)
 class ApertureGrille:
     pitch_m: float
-    open_fraction: float = 0.8       # stripe width / (pitch/3)
+    open_fraction: float = 0.8  # stripe width / (pitch/3)
     offset_m: tuple = (0.0, 0.0)
     kind = "aperture_grille"
 
@@ -119,5 +119,6 @@ class ApertureGrille:
         def F(u):
             v = u + 0.5 * w - colour * s
             q = np.floor(v / P)
-            return q * w + np.clip(v - q * P, 0.0, w)   # floor and remainder from one division (consistent)
+            return q * w + np.clip(v - q * P, 0.0, w)  # floor and remainder from one division (consistent)
+
         return F(x1) - F(x0)

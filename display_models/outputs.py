@@ -33,19 +33,30 @@ def spectral_exr_name(wavelength_nm: float) -> str:
     return txt.replace(".", ",") + "nm"
 
 
-def output_grid_description(model: DisplayModel, oversampling: int, rows: int, columns: int,
-                            viewing_distance_m: float | None) -> dict:
+def output_grid_description(
+    model: DisplayModel, oversampling: int, rows: int, columns: int, viewing_distance_m: float | None
+) -> dict:
     """Cell size (m), the centres' x and y range (m, panel centre, x right, y up) and, with a viewing
     distance, the visual angles of the cell centres (degrees) and pixels per degree on axis."""
     cell = model.pitch_m / oversampling
     xc = (np.arange(columns) - 0.5 * (columns - 1)) * cell
     yc = (0.5 * (rows - 1) - np.arange(rows)) * cell
-    grid: dict = {"cell_m": cell, "x_m": [float(xc[0]), float(xc[-1])], "y_m": [float(yc[0]), float(yc[-1])],
-                  "origin": "panel centre, x right, y up; rows top first"}
+    grid: dict = {
+        "cell_m": cell,
+        "x_m": [float(xc[0]), float(xc[-1])],
+        "y_m": [float(yc[0]), float(yc[-1])],
+        "origin": "panel centre, x right, y up; rows top first",
+    }
     if viewing_distance_m is not None:
         d = viewing_distance_m
-        grid.update({"viewing_distance_m": d, "x_deg": visual_angles_deg(xc, d), "y_deg": visual_angles_deg(yc, d),
-                     "pixels_per_degree_on_axis": float(1.0 / np.degrees(2 * np.arctan(model.pitch_m / (2 * d))))})
+        grid.update(
+            {
+                "viewing_distance_m": d,
+                "x_deg": visual_angles_deg(xc, d),
+                "y_deg": visual_angles_deg(yc, d),
+                "pixels_per_degree_on_axis": float(1.0 / np.degrees(2 * np.arctan(model.pitch_m / (2 * d)))),
+            }
+        )
     return grid
 
 
@@ -93,17 +104,24 @@ class DisplayOutputs:
         out: dict = {
             "temporal": self.temporal,
             "grid": self.grid,
-            "basis": {"names": list(self.basis.names), "wavelengths_nm": lam_b,
-                      "spectral_radiance": self.basis.sample(lam_b),
-                      "units": "W·sr⁻¹·m⁻²·nm⁻¹ per unit coefficient (primaries at full drive)"},
+            "basis": {
+                "names": list(self.basis.names),
+                "wavelengths_nm": lam_b,
+                "spectral_radiance": self.basis.sample(lam_b),
+                "units": "W·sr⁻¹·m⁻²·nm⁻¹ per unit coefficient (primaries at full drive)",
+            },
             "basis_coefficients": self.coefficients,
-            "time_slices": [{"t_s": ts, "temporal": f"instantaneous at t = {ts:g} s", "luminance": xyz[..., 1],
-                             "xyz": xyz} for ts, xyz in self.time_slices],
+            "time_slices": [
+                {"t_s": ts, "temporal": f"instantaneous at t = {ts:g} s", "luminance": xyz[..., 1], "xyz": xyz}
+                for ts, xyz in self.time_slices
+            ],
         }
         if self.spectral_wavelengths_nm.size:
-            out["spectral_radiance"] = {"wavelengths_nm": self.spectral_wavelengths_nm,
-                                        "values": self.spectral_radiance(),
-                                        "units": "W·sr⁻¹·m⁻²·nm⁻¹ (time-averaged over a frame)"}
+            out["spectral_radiance"] = {
+                "wavelengths_nm": self.spectral_wavelengths_nm,
+                "values": self.spectral_radiance(),
+                "units": "W·sr⁻¹·m⁻²·nm⁻¹ (time-averaged over a frame)",
+            }
         return out
 
     def exr_channels(self) -> dict[str, np.ndarray]:
@@ -119,10 +137,17 @@ class DisplayOutputs:
 
     def exr_header(self) -> dict[str, str]:
         lam_b = self.basis_wavelengths_nm()
-        head = {"basis": json.dumps({"names": list(self.basis.names), "wavelengths_nm": lam_b.tolist(),
-                                     "spectral_radiance": self.basis.sample(lam_b).tolist()},
-                                    separators=(",", ":")),
-                "temporal": self.temporal}
+        head = {
+            "basis": json.dumps(
+                {
+                    "names": list(self.basis.names),
+                    "wavelengths_nm": lam_b.tolist(),
+                    "spectral_radiance": self.basis.sample(lam_b).tolist(),
+                },
+                separators=(",", ":"),
+            ),
+            "temporal": self.temporal,
+        }
         if self.spectral_wavelengths_nm.size:
             head["spectralLayoutVersion"] = "1.0"
             head["polarisationHandedness"] = "right"

@@ -89,11 +89,15 @@ class SampleAndHold(DisplayModel):
     @property
     def pixel_emission_area_m2(self) -> float:
         """The active square's area p²·fill_factor: each pixel emits its luminance over it."""
-        return self.pitch_m ** 2 * self.fill_factor
+        return self.pitch_m**2 * self.fill_factor
 
     def describe(self):
-        return {**super().describe(), "fill_factor": self.fill_factor, "strobe_duty": self.strobe_duty,
-                "persistence_s": self.hold.persistence_s}
+        return {
+            **super().describe(),
+            "fill_factor": self.fill_factor,
+            "strobe_duty": self.strobe_duty,
+            "persistence_s": self.hold.persistence_s,
+        }
 
     def scene(self, linear_rgb: np.ndarray, **kw) -> DisplayEmission:
         """The continuous emitted light of linear drives (rows, columns, 3) in [0, 1]."""

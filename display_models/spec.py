@@ -7,7 +7,7 @@ service.app.requests.  Every display kind has working defaults: ``{"kind": "crt"
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Optional, Union
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
@@ -30,15 +30,19 @@ class Spec(BaseModel):
 class ImageSpec(Spec):
     """A digital image: JSON rows of pixel values, or an encoded PNG/EXR file in base64."""
 
-    values: Optional[list[list[Union[Annotated[float, Strict()], list[Annotated[float, Strict()]]]]]] = Field(
-        None, description="rows (top first) of grey values or [R, G, B] triples")
-    data_base64: Optional[str] = Field(None, description="base64 PNG or OpenEXR file (instead of values)")
-    format: Optional[Literal["png", "exr"]] = Field(None, description="format of data_base64")
+    values: list[list[Annotated[float, Strict()] | list[Annotated[float, Strict()]]]] | None = Field(
+        None, description="rows (top first) of grey values or [R, G, B] triples"
+    )
+    data_base64: str | None = Field(None, description="base64 PNG or OpenEXR file (instead of values)")
+    format: Literal["png", "exr"] | None = Field(None, description="format of data_base64")
     dtype: Literal["uint8", "uint16", "float"] = Field(
-        "uint8", description="code-value range of `values`: uint8 0–255, uint16 0–65535, float 0–1")
+        "uint8", description="code-value range of `values`: uint8 0–255, uint16 0–65535, float 0–1"
+    )
     encoding: Literal["srgb", "linear"] = Field(
-        "srgb", description="srgb: non-linear code values, decoded by the display's EOTF (`display.eotf`, "
-                            "default the sRGB curve); linear: linear drives, the EOTF is bypassed")
+        "srgb",
+        description="srgb: non-linear code values, decoded by the display's EOTF (`display.eotf`, "
+        "default the sRGB curve); linear: linear drives, the EOTF is bypassed",
+    )
 
     @model_validator(mode="after")
     def _one_source(self):
@@ -71,9 +75,12 @@ class PrimariesTable(Spec):
     red: list[float] = Field(max_length=100000, description="red primary at full drive")
     green: list[float] = Field(max_length=100000, description="green primary at full drive")
     blue: list[float] = Field(max_length=100000, description="blue primary at full drive")
-    absolute: bool = Field(False, description="true: values are spectral radiance in W·sr⁻¹·m⁻²·nm⁻¹ and "
-                                              "peak_luminance_cd_m2 is ignored; false: any scale, white is "
-                                              "scaled to peak_luminance_cd_m2")
+    absolute: bool = Field(
+        False,
+        description="true: values are spectral radiance in W·sr⁻¹·m⁻²·nm⁻¹ and "
+        "peak_luminance_cd_m2 is ignored; false: any scale, white is "
+        "scaled to peak_luminance_cd_m2",
+    )
 
     @model_validator(mode="after")
     def _check(self):
@@ -100,29 +107,37 @@ class AmbientSpec(Spec):
 
     illuminant: str = Field("D65", description="colour-science illuminant name (D65, A, F2, ...)")
     illuminance_lux: float = Field(100.0, ge=0.0, le=1e6, description="illuminance on the screen, lux")
-    reflectance: Union[Annotated[float, Field(ge=0.0, le=1.0)], ReflectanceTable] = Field(
-        0.02, description="reflectance factor of the screen: a number or a table")
+    reflectance: Annotated[float, Field(ge=0.0, le=1.0)] | ReflectanceTable = Field(
+        0.02, description="reflectance factor of the screen: a number or a table"
+    )
 
 
 class DisplayCommon(Spec):
     """Fields every display kind accepts."""
 
     pitch_m: float = Field(2.5e-4, gt=0.0, le=1.0, description="pixel pitch, metres")
-    peak_luminance_cd_m2: float = Field(100.0, gt=0.0, le=1e5, description="time-averaged luminance of full "
-                                                                            "white, cd/m²")
-    black_level_cd_m2: float = Field(0.0, ge=0.0, le=1e5, description="luminance of code value 0, cd/m² "
-                                                                      "(emitted by the primaries)")
-    primaries: Union[str, PrimariesTable] = Field(
-        "srgb", description="preset (srgb: synthetic spectra with exact BT.709 primaries and D65 white; "
-                            "'Typical CRT Brainard 1997', 'Apple Studio Display': colour-science's measured "
-                            "primaries) or a table {wavelengths_nm, red, green, blue}")
+    peak_luminance_cd_m2: float = Field(
+        100.0, gt=0.0, le=1e5, description="time-averaged luminance of full white, cd/m²"
+    )
+    black_level_cd_m2: float = Field(
+        0.0, ge=0.0, le=1e5, description="luminance of code value 0, cd/m² (emitted by the primaries)"
+    )
+    primaries: str | PrimariesTable = Field(
+        "srgb",
+        description="preset (srgb: synthetic spectra with exact BT.709 primaries and D65 white; "
+        "'Typical CRT Brainard 1997', 'Apple Studio Display': colour-science's measured "
+        "primaries) or a table {wavelengths_nm, red, green, blue}",
+    )
     eotf: Literal[EOTF_NAMES] = Field("srgb", description="code value → light: srgb, gamma, bt1886, pq, linear")
     gamma: float = Field(2.2, gt=0.0, le=10.0, description="exponent of the `gamma` EOTF")
     refresh_hz: float = Field(60.0, gt=0.0, le=1e5, description="frames per second")
-    ambient: Optional[AmbientSpec] = Field(None, description="ambient light reflected by the screen")
-    viewing_distance_m: Optional[float] = Field(None, gt=0.0, le=1e4,
-                                                description="viewer distance, metres: adds visual-angle "
-                                                            "coordinates (degrees) to the output")
+    ambient: AmbientSpec | None = Field(None, description="ambient light reflected by the screen")
+    viewing_distance_m: float | None = Field(
+        None,
+        gt=0.0,
+        le=1e4,
+        description="viewer distance, metres: adds visual-angle coordinates (degrees) to the output",
+    )
 
     @field_validator("primaries", mode="before")
     @classmethod
@@ -160,23 +175,32 @@ class CRTDisplay(DisplayCommon):
 
     kind: Literal["crt"]
     pitch_m: float = Field(3.0e-4, gt=0.0, le=1.0, description="addressed pixel pitch, metres")
-    primaries: Union[str, PrimariesTable] = Field("Typical CRT Brainard 1997", description="as for all kinds")
+    primaries: str | PrimariesTable = Field("Typical CRT Brainard 1997", description="as for all kinds")
     eotf: Literal[EOTF_NAMES] = Field("bt1886", description="code value → light (BT.1886: the CRT reference)")
     spot_sigma_x: float = Field(0.5, gt=0.0, le=100.0, description="Gaussian spot σ along x, in pixel pitches")
     spot_sigma_y: float = Field(0.5, gt=0.0, le=100.0, description="Gaussian spot σ along y, in pixel pitches")
-    mask: Literal[MASKS] = Field("shadow_mask", description="shadow_mask (delta dot triads), aperture_grille "
-                                                            "(vertical stripes) or none")
-    mask_pitch_m: float = Field(2.5e-4, gt=0.0, le=1.0, description="dot pitch (nearest same-colour dots) or "
-                                                                     "stripe-triad pitch, metres")
-    mask_open_fraction: Optional[float] = Field(None, gt=0.0, le=1.0,
-                                                description="phosphor coverage: of the screen for dots "
-                                                            "(≤ 0.9069, default 0.6), of each stripe slot "
-                                                            "for the grille (default 0.8)")
+    mask: Literal[MASKS] = Field(
+        "shadow_mask", description="shadow_mask (delta dot triads), aperture_grille (vertical stripes) or none"
+    )
+    mask_pitch_m: float = Field(
+        2.5e-4, gt=0.0, le=1.0, description="dot pitch (nearest same-colour dots) or stripe-triad pitch, metres"
+    )
+    mask_open_fraction: float | None = Field(
+        None,
+        gt=0.0,
+        le=1.0,
+        description="phosphor coverage: of the screen for dots "
+        "(≤ 0.9069, default 0.6), of each stripe slot "
+        "for the grille (default 0.8)",
+    )
     mask_offset_m: tuple[Annotated[float, Field(ge=-1.0, le=1.0)], Annotated[float, Field(ge=-1.0, le=1.0)]] = Field(
-        (0.0, 0.0), description="position of the red dot/stripe nearest the panel centre, metres")
-    phosphor_decay_s: tuple[Annotated[float, Field(gt=0.0, le=1e3)], Annotated[float, Field(gt=0.0, le=1e3)],
-                            Annotated[float, Field(gt=0.0, le=1e3)]] = Field(
-        (4.343e-4, 4.343e-5, 4.343e-5), description="exponential decay time constants τ (R, G, B), seconds")
+        (0.0, 0.0), description="position of the red dot/stripe nearest the panel centre, metres"
+    )
+    phosphor_decay_s: tuple[
+        Annotated[float, Field(gt=0.0, le=1e3)],
+        Annotated[float, Field(gt=0.0, le=1e3)],
+        Annotated[float, Field(gt=0.0, le=1e3)],
+    ] = Field((4.343e-4, 4.343e-5, 4.343e-5), description="exponential decay time constants τ (R, G, B), seconds")
     vertical_blanking: float = Field(0.05, ge=0.0, le=0.9, description="fraction of the frame in vertical retrace")
     horizontal_blanking: float = Field(0.2, ge=0.0, le=0.9, description="fraction of each line in retrace")
 
@@ -193,7 +217,8 @@ class SubpixelDisplay(DisplayCommon):
     kind: Literal["subpixel"]
     layout: Literal[LAYOUTS] = Field("rgb_stripe", description="rgb_stripe, bgr_stripe, delta, pentile_rgbg")
     aperture: tuple[Annotated[float, Field(gt=0.0, le=1.0)], Annotated[float, Field(gt=0.0, le=1.0)]] = Field(
-        (0.8, 0.9), description="emitting fraction of each subpixel cell's width and height")
+        (0.8, 0.9), description="emitting fraction of each subpixel cell's width and height"
+    )
     strobe_duty: float = Field(1.0, gt=0.0, le=1.0, description="backlight on-time fraction of each frame")
 
 
@@ -202,15 +227,17 @@ class FilterDisplaySpec(DisplayCommon):
 
     kind: Literal["filter"]
     filter: Literal[FILTER_NAMES] = Field("mitchell_netravali", description="reconstruction filter name")
-    filter_params: dict[str, float] = Field(default_factory=dict,
-                                            description="the filter's parameters in pixel units, e.g. "
-                                                        "{half_width: 15, beta: 6} for kaiser_sinc")
+    filter_params: dict[str, float] = Field(
+        default_factory=dict,
+        description="the filter's parameters in pixel units, e.g. {half_width: 15, beta: 6} for kaiser_sinc",
+    )
     clip_negative: bool = Field(False, description="clip negative light of negative-lobed filters to 0")
     strobe_duty: float = Field(1.0, gt=0.0, le=1.0, description="on-time fraction of each frame")
 
 
-DisplaySpec = Annotated[Union[SampleAndHoldDisplay, CRTDisplay, SubpixelDisplay, FilterDisplaySpec],
-                        Field(discriminator="kind")]
+DisplaySpec = Annotated[
+    SampleAndHoldDisplay | CRTDisplay | SubpixelDisplay | FilterDisplaySpec, Field(discriminator="kind")
+]
 
 Velocity = Annotated[float, Field(ge=-1e7, le=1e7)]
 
@@ -219,11 +246,15 @@ class DisplayViewing(Spec):
     """Content motion and observer tracking (shared by display requests and display scenes)."""
 
     motion_px_per_s: tuple[Velocity, Velocity] = Field(
-        (0.0, 0.0), description="content velocity (x right, y up), display pixels per second: frame n shows "
-                                "the image moved by v·n/refresh_hz pixels")
+        (0.0, 0.0),
+        description="content velocity (x right, y up), display pixels per second: frame n shows "
+        "the image moved by v·n/refresh_hz pixels",
+    )
     tracking_px_per_s: tuple[Velocity, Velocity] = Field(
-        (0.0, 0.0), description="velocity of the observer's gaze (eye or camera) on the display, pixels per "
-                                "second; equal to motion_px_per_s for smooth pursuit")
+        (0.0, 0.0),
+        description="velocity of the observer's gaze (eye or camera) on the display, pixels per "
+        "second; equal to motion_px_per_s for smooth pursuit",
+    )
 
 
 class DisplayScene(DisplayViewing):
@@ -231,13 +262,16 @@ class DisplayScene(DisplayViewing):
     plane; t = 0 at the start of frame 0)."""
 
     kind: Literal["display"]
-    display: DisplaySpec = Field(default_factory=lambda: SampleAndHoldDisplay(kind="sample_and_hold"),
-                                 description="the display model")
+    display: DisplaySpec = Field(
+        default_factory=lambda: SampleAndHoldDisplay(kind="sample_and_hold"), description="the display model"
+    )
     image: ImageSpec = Field(description="the image shown")
     temporal: Literal["time_varying", "frame_average"] = Field(
-        "time_varying", description="time_varying: the real emission in time (scan, hold, strobe, motion); "
-                                    "frame_average: its exact average over one frame period as a static "
-                                    "scene (equal in expectation for exposures of whole frames)")
+        "time_varying",
+        description="time_varying: the real emission in time (scan, hold, strobe, motion); "
+        "frame_average: its exact average over one frame period as a static "
+        "scene (equal in expectation for exposures of whole frames)",
+    )
 
 
 class DisplayRequestFields(DisplayViewing):
@@ -248,9 +282,10 @@ class DisplayRequestFields(DisplayViewing):
     oversampling: int = Field(8, ge=1, le=64, description="output samples per display pixel along each axis")
     margin_pixels: int = Field(0, ge=0, le=256, description="output border beyond the panel, in display pixels")
     time_slices_s: list[Annotated[float, Field(ge=-1e6, le=1e6)]] = Field(
-        default_factory=list, max_length=16, description="times (s from the start of frame 0) of instantaneous "
-                                                         "images returned besides the frame average")
-    spectral_wavelengths_nm: Optional[list[Annotated[float, Field(ge=100.0, le=3000.0)]]] = Field(
-        None, max_length=401, description="wavelengths (nm) at which to return the spectral radiance")
-
-
+        default_factory=list,
+        max_length=16,
+        description="times (s from the start of frame 0) of instantaneous images returned besides the frame average",
+    )
+    spectral_wavelengths_nm: list[Annotated[float, Field(ge=100.0, le=3000.0)]] | None = Field(
+        None, max_length=401, description="wavelengths (nm) at which to return the spectral radiance"
+    )

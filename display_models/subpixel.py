@@ -55,7 +55,7 @@ class SubpixelPanel(DisplayModel):
         p = self.pitch_m
         ax, ay = self.aperture
         self._emitters = []
-        self._rules = []   # per emitter: (primary, row parity or None, rule)
+        self._rules = []  # per emitter: (primary, row parity or None, rule)
         if self.layout in ("rgb_stripe", "bgr_stripe"):
             order = (0, 1, 2) if self.layout == "rgb_stripe" else (2, 1, 0)
             for pos, k in enumerate(order):
@@ -72,7 +72,7 @@ class SubpixelPanel(DisplayModel):
     def _add(self, k, offset, cell_w, cell_h, where):
         w, h = self.aperture[0] * cell_w, self.aperture[1] * cell_h
         self._emitters.append(EmitterType(k, offset, BoxKernel(w), BoxKernel(h)))
-        self._rules.append((k, where, self.pitch_m ** 2 / (w * h)))
+        self._rules.append((k, where, self.pitch_m**2 / (w * h)))
 
     def emitters(self):
         return self._emitters
@@ -94,12 +94,12 @@ class SubpixelPanel(DisplayModel):
         missing = ~has
         left = np.zeros_like(missing)
         left[:, 1:] = missing[:, 1:]
-        out[:, :-1] += np.where(left[:, 1:], d[:, 1:], 0.0)       # to the left neighbour
+        out[:, :-1] += np.where(left[:, 1:], d[:, 1:], 0.0)  # to the left neighbour
         first = missing[:, 0]
         if d.shape[1] > 1:
-            out[first, 1] += d[first, 0]                            # column 0 goes right
+            out[first, 1] += d[first, 0]  # column 0 goes right
         else:
-            out[first, 0] += d[first, 0]                            # a one-column panel keeps it
+            out[first, 0] += d[first, 0]  # a one-column panel keeps it
         return out
 
     def render(self, drives):
@@ -114,9 +114,18 @@ class SubpixelPanel(DisplayModel):
         return out
 
     def describe(self):
-        return {**super().describe(), "layout": self.layout, "aperture": list(self.aperture),
-                "strobe_duty": self.strobe_duty, "persistence_s": self.hold.persistence_s,
-                "subpixels": [{"primary": "RGB"[e.primary], "offset_px": [e.offset_m[0] / self.pitch_m,
-                                                                          e.offset_m[1] / self.pitch_m],
-                               "size_px": [e.kx.width_m / self.pitch_m, e.ky.width_m / self.pitch_m]}
-                              for e in self._emitters[:6]]}
+        return {
+            **super().describe(),
+            "layout": self.layout,
+            "aperture": list(self.aperture),
+            "strobe_duty": self.strobe_duty,
+            "persistence_s": self.hold.persistence_s,
+            "subpixels": [
+                {
+                    "primary": "RGB"[e.primary],
+                    "offset_px": [e.offset_m[0] / self.pitch_m, e.offset_m[1] / self.pitch_m],
+                    "size_px": [e.kx.width_m / self.pitch_m, e.ky.width_m / self.pitch_m],
+                }
+                for e in self._emitters[:6]
+            ],
+        }

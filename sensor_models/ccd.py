@@ -93,8 +93,7 @@ def cfa_pattern(cfa) -> tuple[tuple[str, ...], ...]:
     if not rows or not rows[0]:
         raise ValueError("the colour filter pattern is empty")
     if any(len(r) != len(rows[0]) for r in rows):
-        raise ValueError("the colour filter pattern does not tile: every row must have "
-                         f"{len(rows[0])} class names")
+        raise ValueError(f"the colour filter pattern does not tile: every row must have {len(rows[0])} class names")
     return rows
 
 
@@ -205,8 +204,9 @@ class CCD:
         """The grid; aperture P(x) = the sensitive square (side pitch·√F), or the whole pixel with a
         microlens; ``classes`` = the CFA's repeating array of class indices."""
         side = self.pitch_m if self.microlens_efficiency is not None else self.pitch_m * math.sqrt(self.fill_factor)
-        return GridPhotosites(self.rows, self.columns, self.pitch_m, self.pitch_m, BoxAperture(side, side),
-                              classes=self.cfa_indices)
+        return GridPhotosites(
+            self.rows, self.columns, self.pitch_m, self.pitch_m, BoxAperture(side, side), classes=self.cfa_indices
+        )
 
     @property
     def active_area_m2(self) -> float:
@@ -248,8 +248,9 @@ class CCD:
         table = dict(self.qe_curves)
         out = []
         for name in self.class_names:
-            out.append(table[name] if name in table else flat(self.wavelength_range_nm, self.quantum_efficiency,
-                                                               name="mono"))
+            out.append(
+                table[name] if name in table else flat(self.wavelength_range_nm, self.quantum_efficiency, name="mono")
+            )
         return out
 
     def emva_quantum_efficiency(self, wavelength_nm: float, illumination_f_number: float | None = 8.0) -> np.ndarray:
@@ -286,8 +287,9 @@ class CCD:
     @property
     def dark_current_at_temperature_e_per_s(self) -> float:
         """I_dark(T) = I_dark(T_ref) · 2^((T − T_ref)/T_d), e⁻/s per photosite."""
-        return self.dark_current_e_per_s * 2.0 ** ((self.temperature_c - self.dark_reference_temperature_c)
-                                                   / self.dark_doubling_k)
+        return self.dark_current_e_per_s * 2.0 ** (
+            (self.temperature_c - self.dark_reference_temperature_c) / self.dark_doubling_k
+        )
 
     def dark_electrons(self, exposure_s: float) -> float:
         """Mean dark charge μd (e⁻) collected during ``exposure_s``."""
@@ -309,8 +311,13 @@ class CCD:
         r, c = shape if len(shape) == 2 else (1, int(np.prod(shape)))
         return _pattern(int(self.serial_seed), _PATTERN_CODES[kind], r, c).reshape(shape)
 
-    def collect(self, expected_electrons: np.ndarray, exposure_s: float, rng: np.random.Generator,
-                stages: Electronics = Electronics()) -> np.ndarray:
+    def collect(
+        self,
+        expected_electrons: np.ndarray,
+        exposure_s: float,
+        rng: np.random.Generator,
+        stages: Electronics = Electronics(),
+    ) -> np.ndarray:
         """Collected charge (e⁻) from expected photoelectrons: PRNU, dark current, shot noise, DSNU,
         full well (with blooming along columns, axis 0, for 2-D arrays of a blooming sensor).
 
@@ -331,8 +338,9 @@ class CCD:
             np.minimum(charge, self.full_well_e, out=charge)
         return charge
 
-    def read_out(self, charge_e: np.ndarray, rng: np.random.Generator,
-                 stages: Electronics = Electronics()) -> np.ndarray:
+    def read_out(
+        self, charge_e: np.ndarray, rng: np.random.Generator, stages: Electronics = Electronics()
+    ) -> np.ndarray:
         """Digital numbers from collected charge: read noise, gain K, offset, ADC (round, clip)."""
         v = np.array(charge_e, dtype=np.float64)
         if stages.read_noise and self.read_noise_e > 0:
@@ -455,21 +463,38 @@ def from_spec(spec) -> CCD:
     if spec.qe_preset is not None:
         curves.update(qe_preset_curves(spec.qe_preset, spec.qe_peak))
     for name, c in (spec.qe_curves or {}).items():
-        curves[name] = Spectrum(np.asarray(c.wavelengths_nm, dtype=np.float64), np.asarray(c.values, dtype=np.float64),
-                                name=name)
+        curves[name] = Spectrum(
+            np.asarray(c.wavelengths_nm, dtype=np.float64), np.asarray(c.values, dtype=np.float64), name=name
+        )
     ml = spec.microlens
     acceptance = None
     if ml is not None:
         acceptance = ml.acceptance_half_angle_deg
         if ml.acceptance_f_number is not None:
             acceptance = math.degrees(math.asin(math.sqrt(_sin2_cone(ml.acceptance_f_number))))
-    return CCD(rows=spec.rows, columns=spec.columns, pitch_m=spec.pitch_m, fill_factor=spec.fill_factor,
-               quantum_efficiency=spec.quantum_efficiency, wavelength_range_nm=tuple(spec.wavelength_range_nm),
-               f_number=spec.f_number, full_well_e=spec.full_well_e, read_noise_e=spec.read_noise_e,
-               dark_current_e_per_s=spec.dark_current_e_per_s,
-               conversion_gain_dn_per_e=spec.conversion_gain_dn_per_e, offset_dn=spec.offset_dn,
-               bit_depth=spec.bit_depth, cfa=cfa_pattern(spec.cfa), qe_curves=tuple(curves.items()),
-               temperature_c=spec.temperature_c, dark_reference_temperature_c=spec.dark_reference_temperature_c,
-               dark_doubling_k=spec.dark_doubling_k, prnu_percent=spec.prnu_percent, dsnu_e=spec.dsnu_e,
-               serial_seed=spec.serial_seed, blooming=spec.blooming,
-               microlens_efficiency=None if ml is None else ml.efficiency, acceptance_half_angle_deg=acceptance)
+    return CCD(
+        rows=spec.rows,
+        columns=spec.columns,
+        pitch_m=spec.pitch_m,
+        fill_factor=spec.fill_factor,
+        quantum_efficiency=spec.quantum_efficiency,
+        wavelength_range_nm=tuple(spec.wavelength_range_nm),
+        f_number=spec.f_number,
+        full_well_e=spec.full_well_e,
+        read_noise_e=spec.read_noise_e,
+        dark_current_e_per_s=spec.dark_current_e_per_s,
+        conversion_gain_dn_per_e=spec.conversion_gain_dn_per_e,
+        offset_dn=spec.offset_dn,
+        bit_depth=spec.bit_depth,
+        cfa=cfa_pattern(spec.cfa),
+        qe_curves=tuple(curves.items()),
+        temperature_c=spec.temperature_c,
+        dark_reference_temperature_c=spec.dark_reference_temperature_c,
+        dark_doubling_k=spec.dark_doubling_k,
+        prnu_percent=spec.prnu_percent,
+        dsnu_e=spec.dsnu_e,
+        serial_seed=spec.serial_seed,
+        blooming=spec.blooming,
+        microlens_efficiency=None if ml is None else ml.efficiency,
+        acceptance_half_angle_deg=acceptance,
+    )

@@ -38,8 +38,6 @@ also reported: ``saturation_capacity_plateau_e`` = (μy − μy.dark)/K far beyo
 
 from __future__ import annotations
 
-import dataclasses
-import io
 import math
 
 import numpy as np
@@ -60,8 +58,15 @@ PRESCAN_MAX = 80  # doublings of μp from 1 photon: up to 2^80 ≈ 1.2e24 photon
 class Bench:
     """A simulated EMVA bench: one sensor (ROI), one channel, monochromatic light, one random stream."""
 
-    def __init__(self, ccd, channel: int, wavelength_nm: float, exposure_s: float, illumination_f_number: float,
-                 rng: np.random.Generator):
+    def __init__(
+        self,
+        ccd,
+        channel: int,
+        wavelength_nm: float,
+        exposure_s: float,
+        illumination_f_number: float,
+        rng: np.random.Generator,
+    ):
         self.ccd = ccd
         self.exposure_s = float(exposure_s)
         self.wavelength_nm = float(wavelength_nm)
@@ -131,7 +136,7 @@ def analyse_sensitivity(mu_p, mean_dn, var_dn2, dark_mean_dn: float, dark_var_dn
     sigma_d = math.sqrt(s2_dark - QUANTIZATION_VAR_DN2) / K
     mu_p_sat = float(mu_p[i_sat])
     mu_e_sat = eta * mu_p_sat
-    mu_e_min = math.sqrt(sigma_d ** 2 + 0.25) + 0.5
+    mu_e_min = math.sqrt(sigma_d**2 + 0.25) + 0.5
     mu_p_min = mu_e_min / eta
     dr = mu_p_sat / mu_p_min
     lin = (x >= 0.05 * x_sat) & (x <= 0.95 * x_sat) & (idx <= i_sat)
@@ -176,13 +181,18 @@ def analyse_dark_current(exposure_s, mean_dn, var_dn2, K: float, max_mean_dn: fl
     v = np.asarray(var_dn2, dtype=np.float64)
     use = m <= max_mean_dn
     if np.count_nonzero(use) < 2 or np.ptp(t[use]) <= 0:
-        return {"dark_current_e_per_s": float("nan"), "dark_current_from_variance_e_per_s": float("nan"),
-                "dark_series_points_used": int(np.count_nonzero(use))}
+        return {
+            "dark_current_e_per_s": float("nan"),
+            "dark_current_from_variance_e_per_s": float("nan"),
+            "dark_series_points_used": int(np.count_nonzero(use)),
+        }
     slope_m = np.polyfit(t[use], m[use], 1)[0]
     slope_v = np.polyfit(t[use], v[use], 1)[0]
-    return {"dark_current_e_per_s": float(slope_m / K),
-            "dark_current_from_variance_e_per_s": float(slope_v / K ** 2),
-            "dark_series_points_used": int(np.count_nonzero(use))}
+    return {
+        "dark_current_e_per_s": float(slope_m / K),
+        "dark_current_from_variance_e_per_s": float(slope_v / K**2),
+        "dark_series_points_used": int(np.count_nonzero(use)),
+    }
 
 
 def analyse_spatial(dark: tuple, bright: tuple, frames: int, K: float) -> dict:
@@ -190,9 +200,11 @@ def analyse_spatial(dark: tuple, bright: tuple, frames: int, K: float) -> dict:
     s2_dark = dark[1] - dark[2] / frames
     s2_bright = bright[1] - bright[2] / frames
     signal = bright[0] - dark[0]
-    return {"dsnu1288_e": math.sqrt(max(s2_dark, 0.0)) / K,
-            "prnu1288_percent": 100.0 * math.sqrt(max(s2_bright - s2_dark, 0.0)) / signal if signal > 0 else float("nan"),
-            "spatial_frames": frames}
+    return {
+        "dsnu1288_e": math.sqrt(max(s2_dark, 0.0)) / K,
+        "prnu1288_percent": 100.0 * math.sqrt(max(s2_bright - s2_dark, 0.0)) / signal if signal > 0 else float("nan"),
+        "spatial_frames": frames,
+    }
 
 
 # ---------------------------------------------------------------- the measurement of one channel
@@ -255,18 +267,22 @@ def measure_channel(ccd, channel: int, wavelength_nm: float, req, rng: np.random
     K = sens["system_gain_dn_per_e"]
     plateau_e = (points[deep][0] - dark_mean) / K
 
-    t_dark = (np.asarray(req.dark_exposures_s, dtype=np.float64) if req.dark_exposures_s is not None else
-              np.linspace(req.exposure_s, max(DEFAULT_MAX_DARK_EXPOSURE_S, req.exposure_s * 10),
-                          DARK_SERIES_POINTS))
+    t_dark = (
+        np.asarray(req.dark_exposures_s, dtype=np.float64)
+        if req.dark_exposures_s is not None
+        else np.linspace(req.exposure_s, max(DEFAULT_MAX_DARK_EXPOSURE_S, req.exposure_s * 10), DARK_SERIES_POINTS)
+    )
     dark_series = [bench.pair(0.0, float(t)) for t in t_dark]
     dmean = np.array([d[0] for d in dark_series])
     dvar = np.array([d[1] for d in dark_series])
-    dark = analyse_dark_current(t_dark, dmean, dvar, K,
-                                max_mean_dn=dark_mean + 0.5 * (sens["saturation_mean_dn"] - dark_mean))
+    dark = analyse_dark_current(
+        t_dark, dmean, dvar, K, max_mean_dn=dark_mean + 0.5 * (sens["saturation_mean_dn"] - dark_mean)
+    )
 
     mu_half = 0.5 * sens["saturation_irradiation_photons"]
-    spatial = analyse_spatial(bench.stack(0.0, req.spatial_frames), bench.stack(mu_half, req.spatial_frames),
-                              req.spatial_frames, K)
+    spatial = analyse_spatial(
+        bench.stack(0.0, req.spatial_frames), bench.stack(mu_half, req.spatial_frames), req.spatial_frames, K
+    )
 
     fit_idx = sens.pop("_fit_indices")
     i_sat = sens.pop("_saturation_index")
@@ -308,7 +324,7 @@ def built_with(ccd, channel: int, wavelength_nm: float, req) -> dict:
     return {
         "quantum_efficiency": float(ccd.emva_quantum_efficiency(wavelength_nm, req.illumination_f_number)[channel]),
         "system_gain_dn_per_e": float(ccd.conversion_gain_dn_per_e),
-        "temporal_dark_noise_e": math.sqrt(ccd.read_noise_e ** 2 + mu_d),
+        "temporal_dark_noise_e": math.sqrt(ccd.read_noise_e**2 + mu_d),
         "saturation_capacity_plateau_e": ccd.saturation_e - mu_d,
         "dark_current_e_per_s": ccd.dark_current_at_temperature_e_per_s,
         "dsnu1288_e": float(ccd.dsnu_e),
@@ -329,12 +345,13 @@ def default_roi(ccd) -> tuple[int, int]:
 def frames_per_channel(request) -> int:
     """Upper bound on the frames simulated per channel (pre-scan, ramps, darks, stacks)."""
     n_dark = len(request.dark_exposures_s) if request.dark_exposures_s is not None else DARK_SERIES_POINTS
-    return (PRESCAN_MAX + 2 * (COARSE_STEPS + request.steps + request.refine_steps + 1)
-            + 2 * request.dark_pairs + 2 * n_dark + 2 * request.spatial_frames)
-
-
-
-
+    return (
+        PRESCAN_MAX
+        + 2 * (COARSE_STEPS + request.steps + request.refine_steps + 1)
+        + 2 * request.dark_pairs
+        + 2 * n_dark
+        + 2 * request.spatial_frames
+    )
 
 
 # ---------------------------------------------------------------- plot

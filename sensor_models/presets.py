@@ -33,7 +33,8 @@ KAF3200ME = Preset(
         "Kodak KAF-3200ME full-frame CCD (microlensed, 2184 × 1472, 6.8 µm) as measured by C. Buil: "
         "1.41 e⁻/ADU, read noise 12.6 e⁻, dark current 0.08 e⁻/s/px at 0 °C, QE 79 % at 656 nm, full well "
         "about 70 000 e⁻; QE curve from the published points 60 % at 400 nm, 80 % at 600 nm, 60 % at 760 nm. "
-        "Cooled to −10 °C. Non-anti-blooming: saturated stars bloom along columns."),
+        "Cooled to −10 °C. Non-anti-blooming: saturated stars bloom along columns."
+    ),
     sources=(
         "C. Buil, KAF-3200ME measurements (gain, read noise, dark current, QE at 656 nm, full well), as "
         "collected in /work/shared/reference/physics.md",
@@ -50,13 +51,26 @@ KAF3200ME = Preset(
         "QE piecewise linear between the published points, zero outside 400–760 nm",
     ),
     parameters=dict(
-        rows=1472, columns=2184, pitch_m=6.8e-6, fill_factor=1.0,
-        quantum_efficiency=0.79, wavelength_range_nm=(400.0, 760.0),
+        rows=1472,
+        columns=2184,
+        pitch_m=6.8e-6,
+        fill_factor=1.0,
+        quantum_efficiency=0.79,
+        wavelength_range_nm=(400.0, 760.0),
         qe_curves={"mono": {"wavelengths_nm": [400.0, 600.0, 656.0, 760.0], "values": [0.60, 0.80, 0.79, 0.60]}},
-        cfa="mono", full_well_e=70000.0, read_noise_e=12.6,
-        dark_current_e_per_s=0.08, dark_reference_temperature_c=0.0, temperature_c=-10.0, dark_doubling_k=5.0,
-        conversion_gain_dn_per_e=1.0 / 1.41, offset_dn=1000.0, bit_depth=16,
-        prnu_percent=1.0, dsnu_e=2.0, blooming=True,
+        cfa="mono",
+        full_well_e=70000.0,
+        read_noise_e=12.6,
+        dark_current_e_per_s=0.08,
+        dark_reference_temperature_c=0.0,
+        temperature_c=-10.0,
+        dark_doubling_k=5.0,
+        conversion_gain_dn_per_e=1.0 / 1.41,
+        offset_dn=1000.0,
+        bit_depth=16,
+        prnu_percent=1.0,
+        dsnu_e=2.0,
+        blooming=True,
     ),
 )
 
@@ -69,7 +83,8 @@ IMX363 = Preset(
         "level 64 DN, white level 1023 DN.  At unity analog gain (ISETCam's ISO 55) the 1023-DN swing spans "
         "the 6000 e⁻ well, K = 1023/6000 DN/e⁻, so the ADC clips first, at (1023 − 64)/K ≈ 5625 e⁻.  Spectral "
         "QE: colour-science's measured Nikon 5100 (NPL) sensitivities, which are relative, scaled to a peak "
-        "QE of 0.6 per channel."),
+        "QE of 0.6 per channel."
+    ),
     sources=(
         "ISETCam sensor/models/sensorIMX363.m (ISET/isetcam on GitHub): size, pixel size, well capacity, read "
         "noise, PRNU 0.7 %, DSNU 0, dark voltage 0, 10 bit, black level 64, white level 1023, bayer-rggb; "
@@ -79,18 +94,31 @@ IMX363 = Preset(
     ),
     assumptions=(
         "unity analog gain (ISETCam's isounitygain 55): K = 1023/6000 DN/e⁻",
-        "peak QE 0.6 in every channel (the Nikon data are normalised per channel; IMX363's own curves are "
-        "not public)",
+        "peak QE 0.6 in every channel (the Nikon data are normalised per channel; IMX363's own curves are not public)",
         "temperature 25 °C (dark current is 0, so it does not matter)",
     ),
     parameters=dict(
-        rows=3024, columns=4032, pitch_m=1.4e-6, fill_factor=1.0,
-        quantum_efficiency=0.6, wavelength_range_nm=(380.0, 780.0),
-        cfa="RGGB", qe_preset="Nikon 5100 (NPL)", qe_peak=0.6,
-        full_well_e=6000.0, read_noise_e=5.0,
-        dark_current_e_per_s=0.0, dark_reference_temperature_c=25.0, temperature_c=25.0, dark_doubling_k=8.0,
-        conversion_gain_dn_per_e=1023.0 / 6000.0, offset_dn=64.0, bit_depth=10,
-        prnu_percent=0.7, dsnu_e=0.0, blooming=False,
+        rows=3024,
+        columns=4032,
+        pitch_m=1.4e-6,
+        fill_factor=1.0,
+        quantum_efficiency=0.6,
+        wavelength_range_nm=(380.0, 780.0),
+        cfa="RGGB",
+        qe_preset="Nikon 5100 (NPL)",
+        qe_peak=0.6,
+        full_well_e=6000.0,
+        read_noise_e=5.0,
+        dark_current_e_per_s=0.0,
+        dark_reference_temperature_c=25.0,
+        temperature_c=25.0,
+        dark_doubling_k=8.0,
+        conversion_gain_dn_per_e=1023.0 / 6000.0,
+        offset_dn=64.0,
+        bit_depth=10,
+        prnu_percent=0.7,
+        dsnu_e=0.0,
+        blooming=False,
     ),
 )
 
@@ -101,7 +129,8 @@ IMX174 = Preset(
         "Sony IMX174 (Pregius, 1920 × 1200, 5.86 µm) with the EMVA 1288 results Point Grey published for it, "
         "as quoted by fhotolab.fherb.de: QE 77 % at 525 nm, temporal dark noise 6.83 e⁻, saturation capacity "
         "32 691 e⁻, 0.51 e⁻ per 16-bit DN (12-bit ADC: K = 1/(16 · 0.51) DN/e⁻).  QE held at 0.77 over "
-        "400–700 nm."),
+        "400–700 nm."
+    ),
     sources=(
         "fhotolab.fherb.de, 'Sony Exmor Sensoren: Datenblattrekonstruktion IMX157' (2016), quoting the IMX174 "
         "EMVA 1288 data: 5.86 µm, saturation 32 691 e⁻, temporal dark noise 6.83 e⁻, QE 77 % at 525 nm, "
@@ -117,12 +146,25 @@ IMX174 = Preset(
         "PRNU 0.5 %, DSNU 1.5 e⁻",
     ),
     parameters=dict(
-        rows=1200, columns=1920, pitch_m=5.86e-6, fill_factor=1.0,
-        quantum_efficiency=0.77, wavelength_range_nm=(400.0, 700.0), cfa="mono",
-        full_well_e=32691.0, read_noise_e=6.83,
-        dark_current_e_per_s=10.0, dark_reference_temperature_c=25.0, temperature_c=25.0, dark_doubling_k=8.0,
-        conversion_gain_dn_per_e=1.0 / (16 * 0.51), offset_dn=16.0, bit_depth=12,
-        prnu_percent=0.5, dsnu_e=1.5, blooming=False,
+        rows=1200,
+        columns=1920,
+        pitch_m=5.86e-6,
+        fill_factor=1.0,
+        quantum_efficiency=0.77,
+        wavelength_range_nm=(400.0, 700.0),
+        cfa="mono",
+        full_well_e=32691.0,
+        read_noise_e=6.83,
+        dark_current_e_per_s=10.0,
+        dark_reference_temperature_c=25.0,
+        temperature_c=25.0,
+        dark_doubling_k=8.0,
+        conversion_gain_dn_per_e=1.0 / (16 * 0.51),
+        offset_dn=16.0,
+        bit_depth=12,
+        prnu_percent=0.5,
+        dsnu_e=1.5,
+        blooming=False,
     ),
 )
 

@@ -30,11 +30,67 @@ from scipy.spatial import cKDTree
 from service.engine.scenes import SceneWrapper
 
 # Curcio et al. 1990, mean of the nasal, temporal, superior and inferior meridians (cones/mm²)
-CURCIO_ECC_MM = np.array([0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 2.0, 3.0, 4.0, 5.0,
-                          6.0, 7.0, 8.0, 9.0, 10.0, 12.0, 14.0, 16.0, 18.0])
-CURCIO_DENSITY_MM2 = np.array([197000, 150750, 112500, 90250, 71750, 52250, 40750, 33750, 29250, 25000, 21750,
-                               20000, 18750, 11125, 8225, 6367, 5900, 5425, 5150, 4900, 4675, 4450, 4125, 3975,
-                               3900, 4000], dtype=np.float64)
+CURCIO_ECC_MM = np.array(
+    [
+        0.0,
+        0.05,
+        0.1,
+        0.15,
+        0.2,
+        0.3,
+        0.4,
+        0.5,
+        0.6,
+        0.7,
+        0.8,
+        0.9,
+        1.0,
+        2.0,
+        3.0,
+        4.0,
+        5.0,
+        6.0,
+        7.0,
+        8.0,
+        9.0,
+        10.0,
+        12.0,
+        14.0,
+        16.0,
+        18.0,
+    ]
+)
+CURCIO_DENSITY_MM2 = np.array(
+    [
+        197000,
+        150750,
+        112500,
+        90250,
+        71750,
+        52250,
+        40750,
+        33750,
+        29250,
+        25000,
+        21750,
+        20000,
+        18750,
+        11125,
+        8225,
+        6367,
+        5900,
+        5425,
+        5150,
+        4900,
+        4675,
+        4450,
+        4125,
+        3975,
+        3900,
+        4000,
+    ],
+    dtype=np.float64,
+)
 
 MAX_ECC_DEG = 40.0
 MIN_FIELD_DEG = 0.02  # ≈ 5 µm on the retina: about two foveal cone spacings
@@ -43,7 +99,7 @@ MIN_FIELD_DEG = 0.02  # ≈ 5 µm on the retina: about two foveal cone spacings
 def deg_to_mm(d):
     """Retinal eccentricity (mm) of a visual eccentricity d (degrees); Watson 2014 Eq. A5."""
     d = np.asarray(d, dtype=np.float64)
-    return 0.268 * d + 3.427e-4 * d ** 2 - 8.3309e-6 * d ** 3
+    return 0.268 * d + 3.427e-4 * d**2 - 8.3309e-6 * d**3
 
 
 def mm_to_deg(r_mm):
@@ -52,7 +108,7 @@ def mm_to_deg(r_mm):
     d = r / 0.268
     for _ in range(8):
         f = deg_to_mm(d) - r
-        df = 0.268 + 2 * 3.427e-4 * d - 3 * 8.3309e-6 * d ** 2
+        df = 0.268 + 2 * 3.427e-4 * d - 3 * 8.3309e-6 * d**2
         d = d - f / df
     return d
 
@@ -125,14 +181,24 @@ def expected_cone_count(center_ecc_deg, field_deg) -> float:
     d = np.hypot(X, Y)
     r = deg_to_mm(d)
     # local mm per degree (radial derivative) for the area element
-    mmpd = 0.268 + 2 * 3.427e-4 * d - 3 * 8.3309e-6 * d ** 2
-    return float(np.mean(cone_density_mm2(r) * mmpd ** 2) * w * h)
+    mmpd = 0.268 + 2 * 3.427e-4 * d - 3 * 8.3309e-6 * d**2
+    return float(np.mean(cone_density_mm2(r) * mmpd**2) * w * h)
 
 
-def generate_mosaic(center_ecc_deg=(0.0, 0.0), field_deg=(1.0, 1.0), *, seed: int = 0,
-                    jitter_fovea: float = 0.03, jitter_periphery: float = 0.25, jitter_transition_mm: float = 0.3,
-                    relax_iterations: int = 3, lm_ratio: float = 2.0, s_fraction: float = 0.07,
-                    s_free_diameter_deg: float = 0.3, aperture_ratio: float = 0.7) -> ConeMosaic:
+def generate_mosaic(
+    center_ecc_deg=(0.0, 0.0),
+    field_deg=(1.0, 1.0),
+    *,
+    seed: int = 0,
+    jitter_fovea: float = 0.03,
+    jitter_periphery: float = 0.25,
+    jitter_transition_mm: float = 0.3,
+    relax_iterations: int = 3,
+    lm_ratio: float = 2.0,
+    s_fraction: float = 0.07,
+    s_free_diameter_deg: float = 0.3,
+    aperture_ratio: float = 0.7,
+) -> ConeMosaic:
     """Generate a cone mosaic covering a field (degrees of visual angle) centred at an eccentricity.
 
     Parameters
@@ -181,7 +247,7 @@ def generate_mosaic(center_ecc_deg=(0.0, 0.0), field_deg=(1.0, 1.0), *, seed: in
     # hexagonal lattice in ρ-space over [−ρmax, ρmax]²
     ny = int(math.ceil(rho_max / (s0 * math.sqrt(3) / 2))) + 1
     nx = int(math.ceil(rho_max / s0)) + 1
-    j, i = np.mgrid[-ny:ny + 1, -nx:nx + 1]
+    j, i = np.mgrid[-ny : ny + 1, -nx : nx + 1]
     px = (i + 0.5 * (j % 2)) * s0
     py = j * s0 * math.sqrt(3) / 2
     px, py = px.ravel(), py.ravel()
@@ -193,10 +259,11 @@ def generate_mosaic(center_ecc_deg=(0.0, 0.0), field_deg=(1.0, 1.0), *, seed: in
         half = float(np.max(np.abs(np.angle(np.exp(1j * (ang - amid)))))) + 0.05
         keep &= np.abs(np.angle(np.exp(1j * (a - amid)))) <= half
     px, py, rho = px[keep], py[keep], rho[keep]
-    r = counter.radius(math.pi * d0 * rho ** 2)
+    r = counter.radius(math.pi * d0 * rho**2)
     with np.errstate(invalid="ignore", divide="ignore"):
         f = np.where(rho > 0, r / rho, 1.0)
     x, y = px * f, py * f  # mm
+
     # crop to the field with a margin, relax, jitter, relax, crop exactly
     def in_field(x, y, margin_mm):
         dd = mm_to_deg(np.hypot(x, y))
@@ -224,12 +291,24 @@ def generate_mosaic(center_ecc_deg=(0.0, 0.0), field_deg=(1.0, 1.0), *, seed: in
     ecc = np.hypot(x, y)
     s_local = hex_spacing_mm(cone_density_mm2(ecc))
     types = _assign_types(x, y, s_local, rng, lm_ratio, s_fraction, float(deg_to_mm(s_free_diameter_deg / 2)))
-    return ConeMosaic(x_m=x * 1e-3, y_m=y * 1e-3, types=types, aperture_diameter_m=aperture_ratio * s_local * 1e-3,
-                      spacing_m=s_local * 1e-3,
-                      params=dict(center_ecc_deg=list(center_ecc_deg), field_deg=list(field_deg), seed=seed,
-                                  jitter_fovea=jitter_fovea, jitter_periphery=jitter_periphery,
-                                  lm_ratio=lm_ratio, s_fraction=s_fraction,
-                                  s_free_diameter_deg=s_free_diameter_deg, aperture_ratio=aperture_ratio))
+    return ConeMosaic(
+        x_m=x * 1e-3,
+        y_m=y * 1e-3,
+        types=types,
+        aperture_diameter_m=aperture_ratio * s_local * 1e-3,
+        spacing_m=s_local * 1e-3,
+        params=dict(
+            center_ecc_deg=list(center_ecc_deg),
+            field_deg=list(field_deg),
+            seed=seed,
+            jitter_fovea=jitter_fovea,
+            jitter_periphery=jitter_periphery,
+            lm_ratio=lm_ratio,
+            s_fraction=s_fraction,
+            s_free_diameter_deg=s_free_diameter_deg,
+            aperture_ratio=aperture_ratio,
+        ),
+    )
 
 
 def _relax(x, y, iterations: int, stiffness: float = 0.3):
@@ -320,8 +399,11 @@ def cone_quantal_efficiencies(blend: float = 0.0):
         a = np.maximum(two[c].values, 0.0)
         b = np.maximum(ten[c](w), 0.0)
         with np.errstate(divide="ignore"):
-            e = np.where((a > 0) & (b > 0), np.exp((1 - blend) * np.log(np.maximum(a, 1e-300)) +
-                                                   blend * np.log(np.maximum(b, 1e-300))), (1 - blend) * a + blend * b)
+            e = np.where(
+                (a > 0) & (b > 0),
+                np.exp((1 - blend) * np.log(np.maximum(a, 1e-300)) + blend * np.log(np.maximum(b, 1e-300))),
+                (1 - blend) * a + blend * b,
+            )
         q = e / w
         q = q / q.max()
         peak = ISOMERIZATION_EFFICIENCY * (1.0 - 10.0 ** (-PEAK_OPTICAL_DENSITY[c]))
@@ -386,7 +468,7 @@ class WestheimerPSF:
 
     def __init__(self, mm_per_deg: float = 0.268):
         r = np.linspace(0.0, 30.0, 30001)
-        psf = 0.952 * np.exp(-2.59 * r ** 1.36) + 0.048 * np.exp(-2.43 * r ** 1.74)
+        psf = 0.952 * np.exp(-2.59 * r**1.36) + 0.048 * np.exp(-2.43 * r**1.74)
         pdf = 2 * math.pi * r * psf
         cdf = np.concatenate([[0.0], np.cumsum(0.5 * (pdf[1:] + pdf[:-1]) * np.diff(r))])
         self.r_arcmin = r
@@ -414,8 +496,7 @@ class EyePath:
     y_arcmin: np.ndarray
 
     @classmethod
-    def generate(cls, duration_s: float, diffusion_arcmin2_s: float, seed: int, step_s: float = 1e-3,
-                 microsaccades=()):
+    def generate(cls, duration_s: float, diffusion_arcmin2_s: float, seed: int, step_s: float = 1e-3, microsaccades=()):
         n = max(2, int(math.ceil(duration_s / step_s)) + 1)
         t = np.linspace(0.0, duration_s, n)
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xE7E]))
@@ -533,5 +614,3 @@ def mosaic_power_spectrum(mosaic: ConeMosaic, f_max: int | None = None, limits=N
     pts = np.column_stack([(x - x0) / span, (y - y0) / span])
     spec = power_spectrum(pts, f_max, limits=limits)
     return spec, span
-
-

@@ -25,9 +25,14 @@ def cone_table(cones: dict, excitation: np.ndarray, std_error: np.ndarray) -> di
 def cone_channels(cones: dict, excitation: np.ndarray, std_error: np.ndarray) -> dict:
     """EXR channels of a 1 × N image, one column per cone (float32; type 0 = L, 1 = M, 2 = S)."""
     row = lambda a: np.asarray(a, dtype=np.float32).reshape(1, -1)  # noqa: E731
-    return {"x_m": row(cones["x_m"]), "y_m": row(cones["y_m"]), "type": row(cones["type"]),
-            "aperture_diameter_m": row(cones["aperture_diameter_m"]), "mean": row(excitation),
-            "std_error": row(std_error)}
+    return {
+        "x_m": row(cones["x_m"]),
+        "y_m": row(cones["y_m"]),
+        "type": row(cones["type"]),
+        "aperture_diameter_m": row(cones["aperture_diameter_m"]),
+        "mean": row(excitation),
+        "std_error": row(std_error),
+    }
 
 
 def mosaic_picture(cones: dict, excitation: np.ndarray, size_px: int = 512) -> np.ndarray:

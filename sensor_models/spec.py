@@ -8,7 +8,7 @@ Nested objects (``electronics``, ``microlens``) merge key by key; everything els
 from __future__ import annotations
 
 import copy
-from typing import Annotated, Literal, Optional, Union
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationInfo, field_validator, model_validator
 
@@ -20,7 +20,6 @@ QE_PRESETS = ("Nikon 5100 (NPL)", "Sigma SDMerill (NPL)")
 QE_PRESET_CLASSES = ("R", "G", "B")
 CFA_NAMES = ("mono", "RGGB", "BGGR", "GRBG", "GBRG")
 MAX_CFA_PERIOD = 16
-
 
 
 class Spec(BaseModel):
@@ -73,12 +72,17 @@ class QECurve(Spec):
 class MicrolensSpec(Spec):
     """A microlens: effective fill factor F + ε(1 − F) and an angular acceptance limit."""
 
-    efficiency: float = Field(ge=0.0, le=1.0, description="ε: fraction of the light on the insensitive part of the "
-                                                          "pixel steered into the photodiode")
-    acceptance_half_angle_deg: Optional[float] = Field(
-        None, gt=0.0, le=90.0, description="maximum acceptance half-angle, degrees; light beyond it is lost")
-    acceptance_f_number: Optional[float] = Field(
-        None, gt=0.0, le=1000.0, description="the same limit as an f-number (sin θ = 1/√(1 + 4N²))")
+    efficiency: float = Field(
+        ge=0.0,
+        le=1.0,
+        description="ε: fraction of the light on the insensitive part of the pixel steered into the photodiode",
+    )
+    acceptance_half_angle_deg: float | None = Field(
+        None, gt=0.0, le=90.0, description="maximum acceptance half-angle, degrees; light beyond it is lost"
+    )
+    acceptance_f_number: float | None = Field(
+        None, gt=0.0, le=1000.0, description="the same limit as an f-number (sin θ = 1/√(1 + 4N²))"
+    )
 
     @model_validator(mode="after")
     def _one_limit(self):
@@ -109,47 +113,66 @@ class CCDSensor(Spec):
     """A CCD: rows × columns of square box photosites behind a colour filter array, and the EMVA 1288 chain."""
 
     kind: Literal["ccd"]
-    preset: Optional[Literal[PRESET_NAMES]] = Field(
-        None, description="start from a documented preset (GET /v1/sensors); the other fields override it")
+    preset: Literal[PRESET_NAMES] | None = Field(
+        None, description="start from a documented preset (GET /v1/sensors); the other fields override it"
+    )
     rows: int = Field(48, ge=1, le=65536, description="photosite rows")
     columns: int = Field(48, ge=1, le=65536, description="photosite columns")
     pitch_m: float = Field(5e-6, gt=0.0, le=1e-2, description="photosite pitch, metres")
     fill_factor: float = Field(1.0, gt=0.0, le=1.0, description="light-sensitive fraction of the pixel area, (0, 1]")
-    microlens: Optional[MicrolensSpec] = Field(
-        None, description="microlens: effective fill factor F + ε(1 − F), whole-pixel aperture, acceptance limit")
-    quantum_efficiency: float = Field(0.6, ge=0.0, le=1.0,
-                                      description="η of the constant-QE class 'mono', electrons per photon")
+    microlens: MicrolensSpec | None = Field(
+        None, description="microlens: effective fill factor F + ε(1 − F), whole-pixel aperture, acceptance limit"
+    )
+    quantum_efficiency: float = Field(
+        0.6, ge=0.0, le=1.0, description="η of the constant-QE class 'mono', electrons per photon"
+    )
     wavelength_range_nm: tuple[float, float] = Field(
-        (400.0, 700.0), description="band [λ₁, λ₂] in nm of the constant-QE class 'mono'")
-    qe_curves: Optional[dict[ClassName, QECurve]] = Field(
-        None, max_length=64, description="η_c(λ) per colour-filter class name (a 'mono' entry replaces the constant QE)")
-    qe_preset: Optional[Literal[QE_PRESETS]] = Field(
-        None, description="classes R, G, B from colour-science's measured (relative) camera sensitivities "
-                          "colour.MSDS_CAMERA_SENSITIVITIES, scaled to qe_peak")
-    qe_peak: Optional[Union[PeakQE, dict[ClassName, PeakQE]]] = Field(
-        None, validate_default=True, description="peak η the relative qe_preset curves are scaled to (one value, "
-                                                 "or one per class R, G, B); required with qe_preset")
-    cfa: Union[str, list[list[ClassName]]] = Field(
-        "mono", validate_default=True,
+        (400.0, 700.0), description="band [λ₁, λ₂] in nm of the constant-QE class 'mono'"
+    )
+    qe_curves: dict[ClassName, QECurve] | None = Field(
+        None, max_length=64, description="η_c(λ) per colour-filter class name (a 'mono' entry replaces the constant QE)"
+    )
+    qe_preset: Literal[QE_PRESETS] | None = Field(
+        None,
+        description="classes R, G, B from colour-science's measured (relative) camera sensitivities "
+        "colour.MSDS_CAMERA_SENSITIVITIES, scaled to qe_peak",
+    )
+    qe_peak: PeakQE | dict[ClassName, PeakQE] | None = Field(
+        None,
+        validate_default=True,
+        description="peak η the relative qe_preset curves are scaled to (one value, "
+        "or one per class R, G, B); required with qe_preset",
+    )
+    cfa: str | list[list[ClassName]] = Field(
+        "mono",
+        validate_default=True,
         description="colour filter array: mono, RGGB, BGGR, GRBG, GBRG, or rows of class names (top row first; "
-                    "photosite (0, 0) gets [0][0]); must tile and every class needs a QE")
-    f_number: Optional[float] = Field(2.8, gt=0.0, le=1000.0,
-                                      description="collection cone f-number: projected solid angle π/(1+4N²) sr; "
-                                                  "null = hemisphere (π sr); a narrower microlens acceptance "
-                                                  "narrows it (GET /v1/sensors: effective_projected_solid_angle_sr)")
+        "photosite (0, 0) gets [0][0]); must tile and every class needs a QE",
+    )
+    f_number: float | None = Field(
+        2.8,
+        gt=0.0,
+        le=1000.0,
+        description="collection cone f-number: projected solid angle π/(1+4N²) sr; "
+        "null = hemisphere (π sr); a narrower microlens acceptance "
+        "narrows it (GET /v1/sensors: effective_projected_solid_angle_sr)",
+    )
     full_well_e: float = Field(20000.0, gt=0.0, le=1e12, description="well capacity, electrons")
     blooming: bool = Field(False, description="no anti-blooming drain: charge above the well spills along the column")
     read_noise_e: float = Field(5.0, ge=0.0, le=1e6, description="read noise, electrons rms")
-    dark_current_e_per_s: float = Field(0.0, ge=0.0, le=1e9,
-                                        description="dark current at dark_reference_temperature_c, e⁻/s per photosite")
-    dark_reference_temperature_c: float = Field(20.0, ge=-273.15, le=300.0,
-                                                description="temperature the dark current is quoted at, °C")
+    dark_current_e_per_s: float = Field(
+        0.0, ge=0.0, le=1e9, description="dark current at dark_reference_temperature_c, e⁻/s per photosite"
+    )
+    dark_reference_temperature_c: float = Field(
+        20.0, ge=-273.15, le=300.0, description="temperature the dark current is quoted at, °C"
+    )
     temperature_c: float = Field(20.0, ge=-273.15, le=300.0, description="sensor temperature, °C")
     dark_doubling_k: float = Field(8.0, gt=0.0, le=100.0, description="the dark current doubles every this many K")
     prnu_percent: float = Field(0.0, ge=0.0, le=100.0, description="photo-response non-uniformity (rms gain), %")
     dsnu_e: float = Field(0.0, ge=0.0, le=1e9, description="dark-signal non-uniformity (rms offset), e⁻")
-    serial_seed: int = Field(0, ge=0, le=2**63 - 1,
-                             description="identifies one physical sensor: seeds its fixed PRNU/DSNU patterns")
+    serial_seed: int = Field(
+        0, ge=0, le=2**63 - 1, description="identifies one physical sensor: seeds its fixed PRNU/DSNU patterns"
+    )
     conversion_gain_dn_per_e: float = Field(0.2, gt=0.0, le=1e6, description="system gain K, DN per electron")
     offset_dn: float = Field(0.0, ge=0.0, le=1e9, description="black level, DN")
     bit_depth: int = Field(12, ge=1, le=32, description="ADC bits (1–32)")
@@ -169,8 +192,10 @@ class CCDSensor(Spec):
                 raise ValueError("qe_peak scales qe_preset's relative curves; give qe_preset or drop qe_peak")
             return v
         if v is None:
-            raise ValueError(f"the {preset} sensitivities are relative (each channel peaks at 1): state the peak "
-                             "quantum efficiency in qe_peak")
+            raise ValueError(
+                f"the {preset} sensitivities are relative (each channel peaks at 1): state the peak "
+                "quantum efficiency in qe_peak"
+            )
         if isinstance(v, dict) and set(v) != set(QE_PRESET_CLASSES):
             raise ValueError(f"qe_peak needs one value for each of {', '.join(QE_PRESET_CLASSES)}")
         return v
@@ -180,16 +205,18 @@ class CCDSensor(Spec):
     def _cfa(cls, v, info: ValidationInfo):
         if isinstance(v, str):
             if v not in CFA_NAMES:
-                raise ValueError(f"unknown colour filter array {v!r}: use one of {', '.join(CFA_NAMES)} or rows of "
-                                 "class names")
+                raise ValueError(
+                    f"unknown colour filter array {v!r}: use one of {', '.join(CFA_NAMES)} or rows of class names"
+                )
             pattern = [["mono"]] if v == "mono" else [list(v[:2]), list(v[2:])]
         else:
             pattern = v
             if not pattern or not pattern[0]:
                 raise ValueError("the colour filter pattern is empty")
             if any(len(row) != len(pattern[0]) for row in pattern):
-                raise ValueError(f"the colour filter pattern does not tile: every row must have {len(pattern[0])} "
-                                 "class names")
+                raise ValueError(
+                    f"the colour filter pattern does not tile: every row must have {len(pattern[0])} class names"
+                )
             if len(pattern) > MAX_CFA_PERIOD or len(pattern[0]) > MAX_CFA_PERIOD:
                 raise ValueError(f"the colour filter pattern may repeat every {MAX_CFA_PERIOD} photosites at most")
         known = {"mono"} | set(info.data.get("qe_curves") or {})
@@ -197,8 +224,10 @@ class CCDSensor(Spec):
             known |= set(QE_PRESET_CLASSES)
         missing = sorted({c for row in pattern for c in row} - known)
         if missing:
-            raise ValueError(f"colour filter class(es) {', '.join(missing)} have no quantum-efficiency curve: give "
-                             "them in qe_curves (or use qe_preset for R, G, B)")
+            raise ValueError(
+                f"colour filter class(es) {', '.join(missing)} have no quantum-efficiency curve: give "
+                "them in qe_curves (or use qe_preset for R, G, B)"
+            )
         return v
 
     @model_validator(mode="after")
@@ -213,22 +242,32 @@ class CharacterizationRequest(Spec):
     """An EMVA 1288 (Release 4.0, linear) measurement series simulated on a sensor, and its analysis."""
 
     sensor: CCDSensor
-    wavelength_nm: Optional[float] = Field(
-        None, ge=100.0, le=3000.0, description="monochromatic light, nm (default: each channel's QE peak)")
-    channels: Optional[list[ClassName]] = Field(
-        None, min_length=1, max_length=64, description="colour-filter classes to characterise (default: all)")
+    wavelength_nm: float | None = Field(
+        None, ge=100.0, le=3000.0, description="monochromatic light, nm (default: each channel's QE peak)"
+    )
+    channels: list[ClassName] | None = Field(
+        None, min_length=1, max_length=64, description="colour-filter classes to characterise (default: all)"
+    )
     exposure_s: float = Field(0.01, gt=0.0, le=3600.0, description="exposure time of the flat-field series, s")
-    illumination_f_number: float = Field(8.0, gt=0.0, le=1000.0,
-                                         description="f-number of the homogeneous disk light source (EMVA 1288: 8)")
-    roi_rows: Optional[int] = Field(None, ge=2, le=512, description="rows measured (default: enough for ≥ 16384 "
-                                                                    "pixels of the rarest class, at most 512)")
-    roi_columns: Optional[int] = Field(None, ge=2, le=512, description="columns measured (default as roi_rows)")
+    illumination_f_number: float = Field(
+        8.0, gt=0.0, le=1000.0, description="f-number of the homogeneous disk light source (EMVA 1288: 8)"
+    )
+    roi_rows: int | None = Field(
+        None,
+        ge=2,
+        le=512,
+        description="rows measured (default: enough for ≥ 16384 pixels of the rarest class, at most 512)",
+    )
+    roi_columns: int | None = Field(None, ge=2, le=512, description="columns measured (default as roi_rows)")
     steps: int = Field(50, ge=10, le=200, description="irradiation steps from dark to past saturation")
     refine_steps: int = Field(24, ge=0, le=100, description="extra steps around the saturation point")
     dark_pairs: int = Field(4, ge=1, le=64, description="pairs of dark frames at exposure_s")
-    dark_exposures_s: Optional[list[Annotated[float, Field(gt=0.0, le=3600.0)]]] = Field(
-        None, min_length=2, max_length=64,
-        description="exposure times of the dark-current series, s (default: 8 from exposure_s to 300 s)")
+    dark_exposures_s: list[Annotated[float, Field(gt=0.0, le=3600.0)]] | None = Field(
+        None,
+        min_length=2,
+        max_length=64,
+        description="exposure times of the dark-current series, s (default: 8 from exposure_s to 300 s)",
+    )
     spatial_frames: int = Field(16, ge=2, le=64, description="frames averaged for DSNU and PRNU")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="temporal-noise seed; same request + seed → same bytes")
 
@@ -242,6 +281,7 @@ class CharacterizationRequest(Spec):
             names = {c for row in cfa_pattern(sensor.cfa) for c in row}
             bad = [c for c in v if c not in names]
             if bad:
-                raise ValueError(f"channels {bad} are not classes of the sensor's colour filter array "
-                                 f"({', '.join(sorted(names))})")
+                raise ValueError(
+                    f"channels {bad} are not classes of the sensor's colour filter array ({', '.join(sorted(names))})"
+                )
         return v

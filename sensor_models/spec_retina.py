@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal, Optional
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -43,7 +43,9 @@ class PigmentSpec(Spec):
     lens_density: DensityTable = Field(description="lens optical density spectrum")
     macular_density: DensityTable = Field(description="macular pigment optical density spectrum at the fovea")
     optical_density: tuple[float, float, float] = Field((0.5, 0.5, 0.4), description="peak photopigment OD, L, M, S")
-    macular_falloff_deg: float = Field(1.5, ge=0.0, le=30.0, description="e-folding eccentricity of the macular pigment")
+    macular_falloff_deg: float = Field(
+        1.5, ge=0.0, le=30.0, description="e-folding eccentricity of the macular pigment"
+    )
 
 
 class RetinaSensor(Spec):
@@ -57,22 +59,31 @@ class RetinaSensor(Spec):
     s_fraction: float = Field(0.07, ge=0.0, le=0.3, description="fraction of S cones outside the S-free zone")
     s_free_diameter_deg: float = Field(0.3, ge=0.0, le=5.0, description="central S-cone-free zone, degrees")
     jitter_fovea: float = Field(0.03, ge=0.0, le=0.5, description="positional jitter σ / local spacing at the fovea")
-    jitter_periphery: float = Field(0.25, ge=0.0, le=0.5, description="positional jitter σ / local spacing beyond 0.3 mm")
+    jitter_periphery: float = Field(
+        0.25, ge=0.0, le=0.5, description="positional jitter σ / local spacing beyond 0.3 mm"
+    )
     aperture: Literal["gaussian", "disk"] = Field("gaussian", description="cone aperture profile")
     aperture_ratio: float = Field(0.7, gt=0.0, le=1.0, description="aperture diameter / local cone spacing")
     integration_time_s: float = Field(0.05, gt=0.0, le=10.0, description="cone integration time, seconds")
     pupil_diameter_m: float = Field(3e-3, ge=1e-3, le=9e-3, description="eye pupil diameter, metres")
-    scene_distance_m: float = Field(1.0, gt=0.05, le=1e6, description="distance of the (flat) scene, metres; "
-                                                                   "the eye is focused on it")
+    scene_distance_m: float = Field(
+        1.0, gt=0.05, le=1e6, description="distance of the (flat) scene, metres; the eye is focused on it"
+    )
     eye_psf: Literal["none", "diffraction", "westheimer"] = Field(
-        "none", description="optics blur: none, the Airy pattern of the pupil, or Westheimer's (1986) PSF")
-    drift_diffusion_arcmin2_s: float = Field(0.0, ge=0.0, le=1e4,
-                                             description="fixational drift diffusion constant D, arcmin²/s "
-                                                         "(order 20 measured by Kuang et al. 2012; 0 = steady)")
+        "none", description="optics blur: none, the Airy pattern of the pupil, or Westheimer's (1986) PSF"
+    )
+    drift_diffusion_arcmin2_s: float = Field(
+        0.0,
+        ge=0.0,
+        le=1e4,
+        description="fixational drift diffusion constant D, arcmin²/s "
+        "(order 20 measured by Kuang et al. 2012; 0 = steady)",
+    )
     microsaccades: list[Microsaccade] = Field(default_factory=list, max_length=20)
-    eccentricity_dependent_spectra: bool = Field(True, description="blend 2° → 10° cone fundamentals with "
-                                                                   "eccentricity (macular pigment falls)")
-    pigments: Optional[PigmentSpec] = Field(None, description="build sensitivities from absorbance and densities")
+    eccentricity_dependent_spectra: bool = Field(
+        True, description="blend 2° → 10° cone fundamentals with eccentricity (macular pigment falls)"
+    )
+    pigments: PigmentSpec | None = Field(None, description="build sensitivities from absorbance and densities")
 
     @model_validator(mode="after")
     def _range(self):

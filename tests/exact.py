@@ -31,6 +31,6 @@ def pixel_boxes(rows, columns, pitch, side=None):
 def grey_photons(radiance, pitch, fill_factor, f_number, exposure_s, l1_nm, l2_nm):
     """Photons per photosite: L·A·π/(1+4N²)·t·∫λ/(hc)dλ (λ in nm, per-nm radiance)."""
     area = pitch * pitch * fill_factor
-    geometry = math.pi / (1 + 4 * f_number ** 2)
-    spectral = (l2_nm ** 2 - l1_nm ** 2) / 2 * 1e-9 / (h * c)
+    geometry = math.pi / (1 + 4 * f_number**2)
+    spectral = (l2_nm**2 - l1_nm**2) / 2 * 1e-9 / (h * c)
     return radiance * area * geometry * exposure_s * spectral

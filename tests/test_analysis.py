@@ -7,9 +7,9 @@ import pytest
 
 from service.app.plots import aliasing_figure_png
 from service.engine import analysis as A
-from service.engine.limits import Limits
 from service.engine.errors import InputError, LimitError
 from service.engine.filters import make_filter
+from service.engine.limits import Limits
 
 
 # ------------------------------------------------------------------ periodogram
@@ -39,8 +39,10 @@ def test_jittered_periodogram_matches_one_minus_sinc_squared():
     nx = ny = 24
     f_max = 60
     seeds = range(12)
-    avg = np.mean([A.power_spectrum(A.sampling_pattern("jittered", seed=s, grid=[nx, ny]).points, f_max).image
-                   for s in seeds], axis=0)
+    avg = np.mean(
+        [A.power_spectrum(A.sampling_pattern("jittered", seed=s, grid=[nx, ny]).points, f_max).image for s in seeds],
+        axis=0,
+    )
     expect = A.jitter_expected_periodogram(nx, ny, f_max)
     f = np.arange(-f_max, f_max + 1)
     fy, fx = np.meshgrid(f, f, indexing="ij")
@@ -51,7 +53,7 @@ def test_jittered_periodogram_matches_one_minus_sinc_squared():
         tol = 4 * e / math.sqrt(sel.sum() * len(seeds)) + 1e-3
         assert abs(m - e) < tol, (k, m, e)
     # the lecture's 1-D form along an axis: (1/T)[1 − sinc²(fT)] per unit, here with f_y = 0
-    axis = A.jitter_expected_periodogram(nx, ny, f_max)[f_max, f_max + 1:f_max + 12]
+    axis = A.jitter_expected_periodogram(nx, ny, f_max)[f_max, f_max + 1 : f_max + 12]
     np.testing.assert_allclose(axis, 1 - np.sinc(np.arange(1, 12) / nx) ** 2)
     # and the grid spikes are gone from the jittered pattern (away from DC)
     assert avg[f_max, f_max + nx] == pytest.approx(1.0, abs=0.6)
@@ -117,8 +119,9 @@ def test_pure_tone_parts_match_the_filter_response(nu_cycles):
     n, Q = 128, 4
     nu = nu_cycles / n
     filt = make_filter("mitchell")
-    res = A.aliasing_decomposition(lambda x, y: np.cos(2 * math.pi * nu * x) + 0 * y, (n, 16), (n * Q, 16 * Q),
-                                   "mitchell", max_frequency=nu)
+    res = A.aliasing_decomposition(
+        lambda x, y: np.cos(2 * math.pi * nu * x) + 0 * y, (n, 16), (n * Q, 16 * Q), "mitchell", max_frequency=nu
+    )
     e = res.energies
     h0 = _H_periodic(filt, 0.0, Q)
     alias = nu if nu < 0.5 else 1.0 - nu  # where the tone lands in the base band
@@ -133,32 +136,41 @@ def test_pure_tone_parts_match_the_filter_response(nu_cycles):
     else:
         assert e["signal"] < 1e-20 and e["blur"] < 1e-20
         assert e["prealiasing_in_samples"] == pytest.approx(0.5, rel=1e-12)
-        assert e["prealiasing"] == pytest.approx(0.5 * base ** 2, rel=1e-4)
+        assert e["prealiasing"] == pytest.approx(0.5 * base**2, rel=1e-4)
         assert e["total_error"] == pytest.approx(total_g, rel=1e-4)
-    assert e["postaliasing"] == pytest.approx(total_g - 0.5 * base ** 2, rel=1e-4)
+    assert e["postaliasing"] == pytest.approx(total_g - 0.5 * base**2, rel=1e-4)
 
 
 def test_zone_plate_parts_add_up_and_prealiasing_grows_with_frequency():
     pre = []
     for rf in (1.0, 2.0, 3.0):
-        r = A.zone_plate_aliasing(relative_frequency=rf, filter_name="mitchell", sample_grid=(64, 64),
-                                  output_grid=(256, 256))
+        r = A.zone_plate_aliasing(
+            relative_frequency=rf, filter_name="mitchell", sample_grid=(64, 64), output_grid=(256, 256)
+        )
         e = r.energies
-        assert e["prealiasing"] + e["postaliasing"] + e["blur"] + e["cross"] == pytest.approx(e["total_error"], rel=1e-10)
-        np.testing.assert_allclose(r.images["reconstruction"] - r.images["reference"],
-                                   r.images["prealiasing"] + r.images["postaliasing"] + r.images["blur"], atol=1e-12)
+        assert e["prealiasing"] + e["postaliasing"] + e["blur"] + e["cross"] == pytest.approx(
+            e["total_error"], rel=1e-10
+        )
+        np.testing.assert_allclose(
+            r.images["reconstruction"] - r.images["reference"],
+            r.images["prealiasing"] + r.images["postaliasing"] + r.images["blur"],
+            atol=1e-12,
+        )
         assert e["prealiasing_in_samples"] > 0 and e["signal_above_nyquist"] > 0
         pre.append(e["prealiasing"])
     assert pre[0] < pre[1] < pre[2]
-    below = A.zone_plate_aliasing(relative_frequency=0.3, filter_name="mitchell", sample_grid=(64, 64),
-                                  output_grid=(256, 256)).energies
+    below = A.zone_plate_aliasing(
+        relative_frequency=0.3, filter_name="mitchell", sample_grid=(64, 64), output_grid=(256, 256)
+    ).energies
     assert below["prealiasing"] < 0.1 * pre[0]  # only the kinks of the periodic seam alias
 
 
 def test_sinc_has_less_postaliasing_than_box_and_tent():
     post = {}
     for name, params in [("kaiser_sinc", {"half_width": 15.0}), ("box", {}), ("tent", {}), ("mitchell", {})]:
-        post[name] = A.zone_plate_aliasing(relative_frequency=2.0, filter_name=name, filter_params=params).energies["postaliasing"]
+        post[name] = A.zone_plate_aliasing(relative_frequency=2.0, filter_name=name, filter_params=params).energies[
+            "postaliasing"
+        ]
     assert post["kaiser_sinc"] < post["tent"] < post["box"]
     assert post["kaiser_sinc"] < post["mitchell"]
 

@@ -99,8 +99,16 @@ def test_capture_json_keys_and_shapes(client, capture_body, assert_ok, scene):
     assert np.all(np.isfinite(mean))
     assert np.all(se >= 0)
     plan = data["plan"]
-    for key in ("dimensions", "sampled_dimensions", "samples_per_pixel", "samples_used", "sampler", "replicates",
-                "method", "error_model"):
+    for key in (
+        "dimensions",
+        "sampled_dimensions",
+        "samples_per_pixel",
+        "samples_used",
+        "sampler",
+        "replicates",
+        "method",
+        "error_model",
+    ):
         assert key in plan, key
     assert plan["samples_per_pixel"] == 16
     assert plan["sampler"] == "sobol"
@@ -128,8 +136,10 @@ def test_capture_values_follow_scene(client, capture_body, assert_ok):
 
 @pytest.mark.parametrize("sampler", SAMPLERS)
 def test_uniform_filtered_radiance_is_exact_for_every_sampler(client, capture_body, assert_ok, sampler):
-    body = capture_body(scene={"kind": "uniform", "radiance": 2.5},
-                        sampling={"method": "monte_carlo", "sampler": sampler, "samples_per_pixel": 16, "seed": 5})
+    body = capture_body(
+        scene={"kind": "uniform", "radiance": 2.5},
+        sampling={"method": "monte_carlo", "sampler": sampler, "samples_per_pixel": 16, "seed": 5},
+    )
     data = assert_ok(client.post("/v1/captures", json=body)).json()
     mean = np.array(data["mean"])
     assert mean.shape == (12, 20)
@@ -157,14 +167,17 @@ def _electrons_closed_form(L, sensor, exposure_s):
     return L * area * solid * exposure_s * qe * (l2 * l2 - l1 * l1) / 2.0 * 1e-9 / (PLANCK * SPEED_OF_LIGHT)
 
 
-@pytest.mark.parametrize("sensor_extra", [
-    {},
-    {"f_number": 4.0, "quantum_efficiency": 0.8, "wavelength_range_nm": [450, 650], "fill_factor": 0.6},
-    {"f_number": None, "pitch_m": 3.3e-6},
-], ids=["defaults", "custom", "hemisphere"])
+@pytest.mark.parametrize(
+    "sensor_extra",
+    [
+        {},
+        {"f_number": 4.0, "quantum_efficiency": 0.8, "wavelength_range_nm": [450, 650], "fill_factor": 0.6},
+        {"f_number": None, "pitch_m": 3.3e-6},
+    ],
+    ids=["defaults", "custom", "hemisphere"],
+)
 def test_uniform_electrons_closed_form(client, capture_body, assert_ok, sensor_extra):
-    body = capture_body(scene={"kind": "uniform", "radiance": 2.5}, output_quantity="electrons",
-                        exposure_s=0.02)
+    body = capture_body(scene={"kind": "uniform", "radiance": 2.5}, output_quantity="electrons", exposure_s=0.02)
     body["sensor"].update(sensor_extra)
     data = assert_ok(client.post("/v1/captures", json=body)).json()
     assert data["quantity"] == "electrons"
@@ -176,7 +189,10 @@ def test_uniform_electrons_closed_form(client, capture_body, assert_ok, sensor_e
 
 # ---------------------------------------------------------------- determinism
 def test_same_seed_same_json_arrays(client, capture_body, assert_ok):
-    body = capture_body(scene=SCENES["checkerboard"], sampling={"method": "monte_carlo", "sampler": "random", "samples_per_pixel": 8, "seed": 11})
+    body = capture_body(
+        scene=SCENES["checkerboard"],
+        sampling={"method": "monte_carlo", "sampler": "random", "samples_per_pixel": 8, "seed": 11},
+    )
     a = assert_ok(client.post("/v1/captures", json=body)).json()
     b = assert_ok(client.post("/v1/captures", json=body)).json()
     assert a["mean"] == b["mean"]
@@ -185,7 +201,10 @@ def test_same_seed_same_json_arrays(client, capture_body, assert_ok):
 
 
 def test_different_seed_different_values(client, capture_body, assert_ok):
-    body = capture_body(scene=SCENES["zone_plate"], sampling={"method": "monte_carlo", "sampler": "random", "samples_per_pixel": 8, "seed": 11})
+    body = capture_body(
+        scene=SCENES["zone_plate"],
+        sampling={"method": "monte_carlo", "sampler": "random", "samples_per_pixel": 8, "seed": 11},
+    )
     other = copy.deepcopy(body)
     other["sampling"]["seed"] = 12
     a = np.array(assert_ok(client.post("/v1/captures", json=body)).json()["mean"])
@@ -197,8 +216,11 @@ def test_different_seed_different_values(client, capture_body, assert_ok):
 @pytest.mark.parametrize("route", ["captures", "displays"])
 def test_same_seed_byte_identical_exr(client, capture_body, display_body, assert_ok, route, tmp_path):
     """Contract: same request + seed → byte-identical EXR (so the header must not carry wall time)."""
-    body = capture_body(sampling={"method": "monte_carlo", "sampler": "jittered", "samples_per_pixel": 8, "seed": 3}) \
-        if route == "captures" else display_body()
+    body = (
+        capture_body(sampling={"method": "monte_carlo", "sampler": "jittered", "samples_per_pixel": 8, "seed": 3})
+        if route == "captures"
+        else display_body()
+    )
     a = assert_ok(client.post(f"/v1/{route}?format=exr", json=body), "image/x-exr").content
     b = assert_ok(client.post(f"/v1/{route}?format=exr", json=body), "image/x-exr").content
     ha, ca = read_exr(a, tmp_path, "a.exr")
@@ -213,8 +235,11 @@ def test_same_seed_byte_identical_exr(client, capture_body, display_body, assert
 
 @pytest.mark.parametrize("route", ["captures", "displays"])
 def test_same_seed_byte_identical_png(client, capture_body, display_body, assert_ok, route):
-    body = capture_body(sampling={"method": "monte_carlo", "sampler": "jittered", "samples_per_pixel": 8, "seed": 3}) \
-        if route == "captures" else display_body()
+    body = (
+        capture_body(sampling={"method": "monte_carlo", "sampler": "jittered", "samples_per_pixel": 8, "seed": 3})
+        if route == "captures"
+        else display_body()
+    )
     a = assert_ok(client.post(f"/v1/{route}?format=png", json=body), "image/png").content
     b = assert_ok(client.post(f"/v1/{route}?format=png", json=body), "image/png").content
     assert a == b
@@ -222,7 +247,10 @@ def test_same_seed_byte_identical_png(client, capture_body, display_body, assert
 
 # ---------------------------------------------------------------- captures: EXR
 def test_capture_exr_matches_json(client, capture_body, assert_ok, tmp_path):
-    body = capture_body(scene=SCENES["slanted_edge"], sampling={"method": "monte_carlo", "sampler": "jittered", "samples_per_pixel": 8, "seed": 4})
+    body = capture_body(
+        scene=SCENES["slanted_edge"],
+        sampling={"method": "monte_carlo", "sampler": "jittered", "samples_per_pixel": 8, "seed": 4},
+    )
     js = assert_ok(client.post("/v1/captures", json=body)).json()
     r = assert_ok(client.post("/v1/captures?format=exr", json=body), "image/x-exr")
     header, ch = read_exr(r.content, tmp_path)
@@ -272,8 +300,7 @@ def test_capture_exr_header_request_has_defaults_filled(client, capture_body, as
 def test_capture_exr_quantity_header(client, capture_body, assert_ok, tmp_path, quantity):
     body = capture_body(scene={"kind": "uniform", "radiance": 1.0}, output_quantity=quantity)
     js = assert_ok(client.post("/v1/captures", json=body)).json()
-    header, ch = read_exr(assert_ok(client.post("/v1/captures?format=exr", json=body), "image/x-exr").content,
-                          tmp_path)
+    header, ch = read_exr(assert_ok(client.post("/v1/captures?format=exr", json=body), "image/x-exr").content, tmp_path)
     assert header["quantity"] == quantity
     assert header["units"] == js["units"]
     np.testing.assert_allclose(ch["mean"], np.array(js["mean"]), rtol=1e-7)
@@ -323,8 +350,7 @@ def test_display_json_luminance_blocks(client, display_body, assert_ok):
     blocks = _blocks(lum, 4)
     for i in range(2):
         for j in range(2):
-            np.testing.assert_allclose(blocks[i, j], expected[i, j], rtol=1e-9, atol=1e-12,
-                                       err_msg=f"pixel ({i}, {j})")
+            np.testing.assert_allclose(blocks[i, j], expected[i, j], rtol=1e-9, atol=1e-12, err_msg=f"pixel ({i}, {j})")
     xyz = np.array(data["xyz"])
     assert xyz.shape == (8, 8, 3)
     np.testing.assert_allclose(xyz[..., 1], lum, rtol=1e-12, atol=1e-12)
@@ -353,24 +379,28 @@ def test_display_png_upload(client, display_body, assert_ok, mode):
     assert data["shape"] == [4, 6]
     lum = np.array(data["luminance"])
     expected = 100.0 * srgb_decode(grey / 255.0)
-    np.testing.assert_allclose(_blocks(lum, 2), np.broadcast_to(expected[:, :, None, None], (2, 3, 2, 2)),
-                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        _blocks(lum, 2), np.broadcast_to(expected[:, :, None, None], (2, 3, 2, 2)), rtol=1e-9, atol=1e-12
+    )
 
 
 def test_display_exr_upload_linear(client, display_body, assert_ok, tmp_path):
     path = tmp_path / "in.exr"
     y = np.array([[0.25, 0.5, 1.0]], dtype=np.float32)
     OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, {"Y": y}).write(str(path))
-    body = display_body(image={"data_base64": base64.b64encode(path.read_bytes()).decode(), "format": "exr",
-                               "encoding": "linear"}, oversampling=1)
+    body = display_body(
+        image={"data_base64": base64.b64encode(path.read_bytes()).decode(), "format": "exr", "encoding": "linear"},
+        oversampling=1,
+    )
     lum = np.array(assert_ok(client.post("/v1/displays", json=body)).json()["luminance"])
     np.testing.assert_allclose(lum, 100.0 * y.astype(float), rtol=1e-9)
 
 
 def test_display_colour_values(client, display_body, assert_ok):
     """A pure-red sRGB pixel emits the BT.709 red primary: Y = 0.2126 of white (independent constant)."""
-    body = display_body(image={"values": [[[255, 0, 0], [255, 255, 255]]], "dtype": "uint8", "encoding": "srgb"},
-                        oversampling=1)
+    body = display_body(
+        image={"values": [[[255, 0, 0], [255, 255, 255]]], "dtype": "uint8", "encoding": "srgb"}, oversampling=1
+    )
     data = assert_ok(client.post("/v1/displays", json=body)).json()
     lum = np.array(data["luminance"])
     assert lum.shape == (1, 2)
@@ -386,8 +416,7 @@ def test_display_colour_values(client, display_body, assert_ok):
 def test_display_exr(client, display_body, assert_ok, tmp_path):
     body = display_body()
     js = assert_ok(client.post("/v1/displays", json=body)).json()
-    header, ch = read_exr(assert_ok(client.post("/v1/displays?format=exr", json=body), "image/x-exr").content,
-                          tmp_path)
+    header, ch = read_exr(assert_ok(client.post("/v1/displays?format=exr", json=body), "image/x-exr").content, tmp_path)
     assert {"X", "Y", "Z", "Y_std_error"} <= set(ch)
     for name in ("X", "Y", "Z", "Y_std_error"):
         assert ch[name].dtype == np.float32, name
@@ -418,7 +447,7 @@ def test_display_png(client, display_body, assert_ok):
     codes = np.array(body["image"]["values"])
     for i in range(2):
         for j in range(2):
-            block = px[4 * i:4 * i + 4, 4 * j:4 * j + 4]
+            block = px[4 * i : 4 * i + 4, 4 * j : 4 * j + 4]
             assert np.all(np.abs(block - codes[i, j]) <= 1), (i, j, block[0, 0], codes[i, j])
 
 
@@ -432,10 +461,12 @@ def test_display_png_non_square(client, display_body, assert_ok):
 def test_display_luminance_conserved_with_fill_factor(client, display_body, assert_ok):
     ff = 0.3
     values = [[0, 128, 255], [255, 64, 10]]
-    body = display_body(image={"values": values, "dtype": "uint8", "encoding": "srgb"},
-                        display={"kind": "sample_and_hold", "pitch_m": 2.5e-4, "fill_factor": ff,
-                                 "peak_luminance_cd_m2": 100},
-                        oversampling=4, sampling={"method": "monte_carlo", "sampler": "random", "samples_per_pixel": 1024, "seed": 9})
+    body = display_body(
+        image={"values": values, "dtype": "uint8", "encoding": "srgb"},
+        display={"kind": "sample_and_hold", "pitch_m": 2.5e-4, "fill_factor": ff, "peak_luminance_cd_m2": 100},
+        oversampling=4,
+        sampling={"method": "monte_carlo", "sampler": "random", "samples_per_pixel": 1024, "seed": 9},
+    )
     data = assert_ok(client.post("/v1/displays", json=body)).json()
     lum = np.array(data["luminance"])
     se = np.array(data["std_error"], dtype=float)
@@ -458,10 +489,12 @@ def test_display_luminance_conserved_with_fill_factor(client, display_body, asse
 def test_display_exact_method_conserves_luminance(client, display_body, assert_ok):
     ff = 0.3
     values = [[0, 128, 255], [255, 64, 10]]
-    body = display_body(image={"values": values, "dtype": "uint8", "encoding": "srgb"},
-                        display={"kind": "sample_and_hold", "pitch_m": 2.5e-4, "fill_factor": ff,
-                                 "peak_luminance_cd_m2": 100},
-                        oversampling=4, sampling={"method": "exact"})
+    body = display_body(
+        image={"values": values, "dtype": "uint8", "encoding": "srgb"},
+        display={"kind": "sample_and_hold", "pitch_m": 2.5e-4, "fill_factor": ff, "peak_luminance_cd_m2": 100},
+        oversampling=4,
+        sampling={"method": "exact"},
+    )
     data = assert_ok(client.post("/v1/displays", json=body)).json()
     lum = np.array(data["luminance"])
     pixel_lum = 100.0 * srgb_decode(np.array(values, dtype=float) / 255.0)
@@ -472,14 +505,21 @@ def test_display_exact_method_conserves_luminance(client, display_body, assert_o
 def test_responses_conform_to_the_published_schemas(client):
     from api.schemas import CaptureResponse, DisplayResponse
 
-    ccd = client.post("/v1/captures", json={"scene": {"kind": "zone_plate", "k": 3e9},
-                                            "sensor": {"kind": "ccd", "rows": 4, "columns": 4},
-                                            "sampling": {"method": "monte_carlo"}}).json()
+    ccd = client.post(
+        "/v1/captures",
+        json={
+            "scene": {"kind": "zone_plate", "k": 3e9},
+            "sensor": {"kind": "ccd", "rows": 4, "columns": 4},
+            "sampling": {"method": "monte_carlo"},
+        },
+    ).json()
     CaptureResponse.model_validate(ccd)
-    retina = client.post("/v1/captures", json={"scene": {"kind": "uniform"},
-                                               "sensor": {"kind": "retina", "field_deg": [0.05, 0.05]}}).json()
+    retina = client.post(
+        "/v1/captures", json={"scene": {"kind": "uniform"}, "sensor": {"kind": "retina", "field_deg": [0.05, 0.05]}}
+    ).json()
     assert CaptureResponse.model_validate(retina).cones is not None
-    disp = client.post("/v1/displays", json={"image": {"values": [[0, 255]]}, "display": {"kind": "crt"},
-                                             "oversampling": 2}).json()
+    disp = client.post(
+        "/v1/displays", json={"image": {"values": [[0, 255]]}, "display": {"kind": "crt"}, "oversampling": 2}
+    ).json()
     d = DisplayResponse.model_validate(disp)
     assert d.plan.dimensions["wavelength"].status == "exact"

@@ -30,30 +30,34 @@ def set_path(body: dict, dotted: str, value) -> dict:
 
 
 # ---------------------------------------------------------------- schema validation (422)
-@pytest.mark.parametrize("path,value,field", [
-    ("scene", {"kind": "spiral"}, "scene.kind"),
-    ("scene", {"radiance": 1.0}, "scene.kind"),
-    ("sensor.kind", "cmos", "sensor.kind"),
-    ("sensor.rows", 0, "sensor.rows"),
-    ("sensor.rows", -3, "sensor.rows"),
-    ("sensor.columns", 0, "sensor.columns"),
-    ("sensor.columns", -1, "sensor.columns"),
-    ("sensor.pitch_m", 0, "sensor.pitch_m"),
-    ("sensor.pitch_m", -5e-6, "sensor.pitch_m"),
-    ("sensor.rows", 2.5, "sensor.rows"),
-    ("exposure_s", 0, "exposure_s"),
-    ("exposure_s", -0.01, "exposure_s"),
-    ("sampling.samples_per_pixel", 0, "sampling.samples_per_pixel"),
-    ("sampling.samples_per_pixel", -4, "sampling.samples_per_pixel"),
-    ("sampling.sampler", "halton_typo", "sampling.sampler"),
-    ("sampling.seed", -1, "sampling.seed"),
-    ("sensor.colums", 48, "sensor.colums"),
-    ("scene.radiance", 1.0, "scene.radiance"),  # zone_plate has no radiance field
-    ("exposure", 0.01, "exposure"),
-    ("output_quantity", "volts", "output_quantity"),
-    ("sensor.fill_factor", 1.5, "sensor.fill_factor"),
-    ("sensor.wavelength_range_nm", [700, 400], "sensor"),
-], ids=lambda v: str(v) if not isinstance(v, dict) else v.get("kind", "nokind"))
+@pytest.mark.parametrize(
+    "path,value,field",
+    [
+        ("scene", {"kind": "spiral"}, "scene.kind"),
+        ("scene", {"radiance": 1.0}, "scene.kind"),
+        ("sensor.kind", "cmos", "sensor.kind"),
+        ("sensor.rows", 0, "sensor.rows"),
+        ("sensor.rows", -3, "sensor.rows"),
+        ("sensor.columns", 0, "sensor.columns"),
+        ("sensor.columns", -1, "sensor.columns"),
+        ("sensor.pitch_m", 0, "sensor.pitch_m"),
+        ("sensor.pitch_m", -5e-6, "sensor.pitch_m"),
+        ("sensor.rows", 2.5, "sensor.rows"),
+        ("exposure_s", 0, "exposure_s"),
+        ("exposure_s", -0.01, "exposure_s"),
+        ("sampling.samples_per_pixel", 0, "sampling.samples_per_pixel"),
+        ("sampling.samples_per_pixel", -4, "sampling.samples_per_pixel"),
+        ("sampling.sampler", "halton_typo", "sampling.sampler"),
+        ("sampling.seed", -1, "sampling.seed"),
+        ("sensor.colums", 48, "sensor.colums"),
+        ("scene.radiance", 1.0, "scene.radiance"),  # zone_plate has no radiance field
+        ("exposure", 0.01, "exposure"),
+        ("output_quantity", "volts", "output_quantity"),
+        ("sensor.fill_factor", 1.5, "sensor.fill_factor"),
+        ("sensor.wavelength_range_nm", [700, 400], "sensor"),
+    ],
+    ids=lambda v: str(v) if not isinstance(v, dict) else v.get("kind", "nokind"),
+)
 def test_capture_invalid_field(client, capture_body, assert_problem, path, value, field):
     body = set_path(capture_body(), path, value)
     assert_problem(client.post("/v1/captures", json=body), 422, field)
@@ -72,11 +76,14 @@ def test_nan_and_infinity_refused(client, capture_body, assert_problem, raw, tok
     assert_problem(client.post("/v1/captures", content=content, headers=JSON), 422, "scene.radiance")
 
 
-@pytest.mark.parametrize("path,literal,field", [
-    ("exposure_s", '"exposure_s": 0.01', "exposure_s"),
-    ("sensor.pitch_m", '"pitch_m": 5e-06', "sensor.pitch_m"),
-    ("scene.amplitude", '"amplitude": 1', "scene.amplitude"),
-])
+@pytest.mark.parametrize(
+    "path,literal,field",
+    [
+        ("exposure_s", '"exposure_s": 0.01', "exposure_s"),
+        ("sensor.pitch_m", '"pitch_m": 5e-06', "sensor.pitch_m"),
+        ("scene.amplitude", '"amplitude": 1', "scene.amplitude"),
+    ],
+)
 def test_nan_in_other_numbers_refused(client, capture_body, assert_problem, raw, path, literal, field):
     key = literal.split(":")[0]
     content = raw(capture_body(), {literal: f"{key}: NaN"})
@@ -104,26 +111,46 @@ def test_unsupported_format(client, capture_body, display_body, assert_problem, 
 
 
 # ---------------------------------------------------------------- displays (422)
-@pytest.mark.parametrize("image,field", [
-    ({"values": [[0, 1], [2]], "dtype": "uint8"}, "image.values"),              # ragged rows
-    ({"values": [[0, 300], [2, 3]], "dtype": "uint8"}, "image.values"),         # out of uint8 range
-    ({"values": [[0, -1], [2, 3]], "dtype": "uint8"}, "image.values"),          # negative
-    ({"values": [[0, 1.5], [2, 3]], "dtype": "uint8"}, "image.values"),         # not an integer
-    ({"values": [[0, 1.5]], "dtype": "float"}, "image.values"),                 # float range is [0, 1]
-    ({"values": [[0, 70000]], "dtype": "uint16"}, "image.values"),
-    ({"values": [], "dtype": "uint8"}, "image.values"),                         # empty
-    ({"values": [[0, [1, 2, 3]]], "dtype": "uint8"}, "image.values"),           # grey mixed with RGB
-    ({"values": [[[1, 2], [3, 4]]], "dtype": "uint8"}, "image.values"),         # pairs, not triples
-    ({"data_base64": base64.b64encode(b"certainly not a png file").decode(), "format": "png"},
-     "image.data_base64"),
-    ({"data_base64": base64.b64encode(b"certainly not an exr file").decode(), "format": "exr"},
-     "image.data_base64"),
-    ({"data_base64": "***not base64***", "format": "png"}, "image.data_base64"),
-    ({"data_base64": base64.b64encode(b"x").decode()}, "image"),                # format missing
-    ({"dtype": "uint8"}, "image"),                                              # no source
-    ({"values": [[1]], "encoding": "gamma22"}, "image.encoding"),
-], ids=["ragged", "uint8-300", "negative", "non-integer", "float-range", "uint16-range", "empty", "mixed",
-        "pairs", "garbage-png", "garbage-exr", "bad-base64", "no-format", "no-source", "encoding"])
+@pytest.mark.parametrize(
+    "image,field",
+    [
+        ({"values": [[0, 1], [2]], "dtype": "uint8"}, "image.values"),  # ragged rows
+        ({"values": [[0, 300], [2, 3]], "dtype": "uint8"}, "image.values"),  # out of uint8 range
+        ({"values": [[0, -1], [2, 3]], "dtype": "uint8"}, "image.values"),  # negative
+        ({"values": [[0, 1.5], [2, 3]], "dtype": "uint8"}, "image.values"),  # not an integer
+        ({"values": [[0, 1.5]], "dtype": "float"}, "image.values"),  # float range is [0, 1]
+        ({"values": [[0, 70000]], "dtype": "uint16"}, "image.values"),
+        ({"values": [], "dtype": "uint8"}, "image.values"),  # empty
+        ({"values": [[0, [1, 2, 3]]], "dtype": "uint8"}, "image.values"),  # grey mixed with RGB
+        ({"values": [[[1, 2], [3, 4]]], "dtype": "uint8"}, "image.values"),  # pairs, not triples
+        ({"data_base64": base64.b64encode(b"certainly not a png file").decode(), "format": "png"}, "image.data_base64"),
+        (
+            {"data_base64": base64.b64encode(b"certainly not an exr file").decode(), "format": "exr"},
+            "image.data_base64",
+        ),
+        ({"data_base64": "***not base64***", "format": "png"}, "image.data_base64"),
+        ({"data_base64": base64.b64encode(b"x").decode()}, "image"),  # format missing
+        ({"dtype": "uint8"}, "image"),  # no source
+        ({"values": [[1]], "encoding": "gamma22"}, "image.encoding"),
+    ],
+    ids=[
+        "ragged",
+        "uint8-300",
+        "negative",
+        "non-integer",
+        "float-range",
+        "uint16-range",
+        "empty",
+        "mixed",
+        "pairs",
+        "garbage-png",
+        "garbage-exr",
+        "bad-base64",
+        "no-format",
+        "no-source",
+        "encoding",
+    ],
+)
 def test_display_invalid_image(client, display_body, assert_problem, image, field):
     assert_problem(client.post("/v1/displays", json=display_body(image=image)), 422, field)
 
@@ -141,8 +168,9 @@ def test_display_png_data_that_is_a_jpeg(client, display_body, assert_problem):
 
 def test_display_exr_without_colour_channels(client, display_body, assert_problem, tmp_path):
     path = tmp_path / "z.exr"
-    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
-                 {"Z": np.ones((2, 2), np.float32)}).write(str(path))
+    OpenEXR.File(
+        {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, {"Z": np.ones((2, 2), np.float32)}
+    ).write(str(path))
     image = {"data_base64": base64.b64encode(path.read_bytes()).decode(), "format": "exr"}
     assert_problem(client.post("/v1/displays", json=display_body(image=image)), 422, "image.data_base64")
 
@@ -153,14 +181,17 @@ def test_display_nan_pixel_refused(client, display_body, assert_problem, raw):
     assert all(d["field"].startswith("image.values") for d in body["detail"]), body
 
 
-@pytest.mark.parametrize("path,value,field", [
-    ("display.kind", "plasma", "display.kind"),  # an unknown kind (crt is a display kind since issue 7)
-    ("display.pitch_m", 0, "display.pitch_m"),
-    ("display.fill_factor", 0, "display.fill_factor"),
-    ("display.peak_luminance_cd_m2", -100, "display.peak_luminance_cd_m2"),
-    ("oversampling", 0, "oversampling"),
-    ("display.pich_m", 1e-4, "display.pich_m"),
-])
+@pytest.mark.parametrize(
+    "path,value,field",
+    [
+        ("display.kind", "plasma", "display.kind"),  # an unknown kind (crt is a display kind since issue 7)
+        ("display.pitch_m", 0, "display.pitch_m"),
+        ("display.fill_factor", 0, "display.fill_factor"),
+        ("display.peak_luminance_cd_m2", -100, "display.peak_luminance_cd_m2"),
+        ("oversampling", 0, "oversampling"),
+        ("display.pich_m", 1e-4, "display.pich_m"),
+    ],
+)
 def test_display_invalid_field(client, display_body, assert_problem, path, value, field):
     assert_problem(client.post("/v1/displays", json=set_path(display_body(), path, value)), 422, field)
 
@@ -168,8 +199,9 @@ def test_display_invalid_field(client, display_body, assert_problem, path, value
 # ---------------------------------------------------------------- physics refusals (422)
 @pytest.mark.parametrize("quantity", ["electrons", "photons", "collected_electrons", "dn"])
 def test_negative_radiance_refused_for_photon_quantities(client, capture_body, assert_problem, quantity):
-    body = capture_body(scene={"kind": "zone_plate", "k": 3e9, "amplitude": 1.0, "offset": 0.5},
-                        output_quantity=quantity)
+    body = capture_body(
+        scene={"kind": "zone_plate", "k": 3e9, "amplitude": 1.0, "offset": 0.5}, output_quantity=quantity
+    )
     assert_problem(client.post("/v1/captures", json=body), 422, "scene")
 
 
@@ -275,7 +307,7 @@ def test_body_limit_413_without_content_length(make_client, capture_body, assert
 
     def chunks():
         for i in range(0, len(data), 256):
-            yield data[i:i + 256]
+            yield data[i : i + 256]
 
     r = c.post("/v1/captures", content=chunks(), headers=JSON)
     assert "content-length" not in {k.lower() for k in r.request.headers}
@@ -319,24 +351,27 @@ def test_unknown_route_and_method(client, assert_problem):
 
 
 # ---------------------------------------------------------------- never a 500 on bad input
-@pytest.mark.parametrize("route,content", [
-    ("captures", b'{"scene": {"kind": "uniform", "radiance": NaN}, "sensor": {"kind": "ccd"}}'),
-    ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd", "rows": 1e400}}'),
-    ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd", "rows": "many"}}'),
-    ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd"}, "sampling": {"seed": 1e30}}'),
-    ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd"}, "sampling": {"replicates": 5}}'),
-    ("captures", b'{"scene": {"kind": "checkerboard", "phase_m": [0]}, "sensor": {"kind": "ccd"}}'),
-    ("captures", b'{"scene": null, "sensor": {"kind": "ccd"}}'),
-    ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd", "wavelength_range_nm": [NaN, 700]}}'),
-    ("captures", b'\xff\xfe\x00garbage'),
-    ("captures", b'null'),
-    ("displays", b'{"image": {"values": [[0]]}, "display": {"kind": "sample_and_hold"}, "oversampling": 1e9}'),
-    ("displays", b'{"image": {"values": [["a"]]}, "display": {"kind": "sample_and_hold"}}'),
-    ("displays", b'{"image": {"values": [[[]]]}, "display": {"kind": "sample_and_hold"}}'),
-    ("displays", b'{"image": {"values": [[[1, 2, 3, 4]]]}, "display": {"kind": "sample_and_hold"}}'),
-    ("displays", b'{"image": {"values": 5}, "display": {"kind": "sample_and_hold"}}'),
-    ("displays", b'{"image": {"data_base64": "", "format": "png"}, "display": {"kind": "sample_and_hold"}}'),
-])
+@pytest.mark.parametrize(
+    "route,content",
+    [
+        ("captures", b'{"scene": {"kind": "uniform", "radiance": NaN}, "sensor": {"kind": "ccd"}}'),
+        ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd", "rows": 1e400}}'),
+        ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd", "rows": "many"}}'),
+        ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd"}, "sampling": {"seed": 1e30}}'),
+        ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd"}, "sampling": {"replicates": 5}}'),
+        ("captures", b'{"scene": {"kind": "checkerboard", "phase_m": [0]}, "sensor": {"kind": "ccd"}}'),
+        ("captures", b'{"scene": null, "sensor": {"kind": "ccd"}}'),
+        ("captures", b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd", "wavelength_range_nm": [NaN, 700]}}'),
+        ("captures", b"\xff\xfe\x00garbage"),
+        ("captures", b"null"),
+        ("displays", b'{"image": {"values": [[0]]}, "display": {"kind": "sample_and_hold"}, "oversampling": 1e9}'),
+        ("displays", b'{"image": {"values": [["a"]]}, "display": {"kind": "sample_and_hold"}}'),
+        ("displays", b'{"image": {"values": [[[]]]}, "display": {"kind": "sample_and_hold"}}'),
+        ("displays", b'{"image": {"values": [[[1, 2, 3, 4]]]}, "display": {"kind": "sample_and_hold"}}'),
+        ("displays", b'{"image": {"values": 5}, "display": {"kind": "sample_and_hold"}}'),
+        ("displays", b'{"image": {"data_base64": "", "format": "png"}, "display": {"kind": "sample_and_hold"}}'),
+    ],
+)
 def test_bad_input_is_4xx_problem(client, assert_problem, route, content):
     r = client.post(f"/v1/{route}", content=content, headers=JSON)
     assert 400 <= r.status_code < 500, (r.status_code, r.text[:300])

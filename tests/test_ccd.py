@@ -5,9 +5,19 @@ import pytest
 
 from sensor_models.ccd import CCD, Electronics, poisson
 from service import app as engine
+
+
 def _sensor(**kw):
-    base = dict(rows=100, columns=100, pitch_m=5e-6, read_noise_e=0.0, conversion_gain_dn_per_e=1.0,
-                offset_dn=0.0, bit_depth=32, full_well_e=1e12)
+    base = dict(
+        rows=100,
+        columns=100,
+        pitch_m=5e-6,
+        read_noise_e=0.0,
+        conversion_gain_dn_per_e=1.0,
+        offset_dn=0.0,
+        bit_depth=32,
+        full_well_e=1e12,
+    )
     base.update(kw)
     return CCD(**base)
 
@@ -25,13 +35,14 @@ def test_shot_noise_mean_equals_variance():
 def test_dn_variance_follows_emva_1288():
     # σy² = K²(σd² + η μp) + 1/12 DN², μy = K(η μp + μd) + offset
     K, read, mu_e, dark_rate, t, off = 0.5, 3.0, 400.0, 1000.0, 0.05, 20.0
-    s = _sensor(conversion_gain_dn_per_e=K, read_noise_e=read, dark_current_e_per_s=dark_rate, offset_dn=off,
-                bit_depth=16)
+    s = _sensor(
+        conversion_gain_dn_per_e=K, read_noise_e=read, dark_current_e_per_s=dark_rate, offset_dn=off, bit_depth=16
+    )
     rng = np.random.default_rng(7)
     dn = s.read_out(s.collect(np.full(400_000, mu_e), t, rng), rng)
     mu_d = dark_rate * t
     assert dn.mean() == pytest.approx(K * (mu_e + mu_d) + off, rel=2e-3)
-    var_expected = K ** 2 * (read ** 2 + mu_d + mu_e) + 1 / 12
+    var_expected = K**2 * (read**2 + mu_d + mu_e) + 1 / 12
     assert dn.var() == pytest.approx(var_expected, rel=0.02)
 
 
@@ -68,10 +79,21 @@ def test_poisson_from_zero_to_huge_means(lam):
 
 
 def test_capture_dn_through_the_engine_is_reproducible_and_noisy():
-    req = {"scene": {"kind": "uniform", "radiance": 1e-4},
-           "sensor": {"kind": "ccd", "rows": 64, "columns": 64, "conversion_gain_dn_per_e": 1.0, "read_noise_e": 0.0,
-                      "bit_depth": 16, "full_well_e": 1e9},
-           "exposure_s": 0.001, "output_quantity": "collected_electrons", "sampling": {"seed": 12}}
+    req = {
+        "scene": {"kind": "uniform", "radiance": 1e-4},
+        "sensor": {
+            "kind": "ccd",
+            "rows": 64,
+            "columns": 64,
+            "conversion_gain_dn_per_e": 1.0,
+            "read_noise_e": 0.0,
+            "bit_depth": 16,
+            "full_well_e": 1e9,
+        },
+        "exposure_s": 0.001,
+        "output_quantity": "collected_electrons",
+        "sampling": {"seed": 12},
+    }
     a = engine.capture(req)
     b = engine.capture(req)
     assert a.mean.tobytes() == b.mean.tobytes()
@@ -91,8 +113,11 @@ from sensor_models.ccd import BAYER, from_spec  # noqa: E402
 from sensor_models.spec import QE_PRESETS, CCDSensor  # noqa: E402
 from service.engine.spectra import colour_science, flat  # noqa: E402
 
-FLAT_RGB = (("R", flat((600.0, 700.0), 0.2, "R")), ("G", flat((500.0, 600.0), 0.5, "G")),
-            ("B", flat((400.0, 500.0), 0.3, "B")))
+FLAT_RGB = (
+    ("R", flat((600.0, 700.0), 0.2, "R")),
+    ("G", flat((500.0, 600.0), 0.5, "G")),
+    ("B", flat((400.0, 500.0), 0.3, "B")),
+)
 
 
 def test_qe_preset_names_are_colour_sciences():
@@ -146,8 +171,15 @@ def test_microlens_fill_factor_aperture_and_acceptance_cone():
     h = CCD(rows=2, columns=2, pitch_m=p, f_number=None, microlens_efficiency=1.0, acceptance_half_angle_deg=30.0)
     assert h.projected_solid_angle_sr == pytest.approx(math.pi / 4.0, rel=1e-12)
     # EMVA QE (photons on pitch²) for an f/8 source and a 3° acceptance: η·F_eff·sin²3°/sin²θ(f/8)
-    e = CCD(rows=2, columns=2, pitch_m=p, fill_factor=0.5, quantum_efficiency=0.6, microlens_efficiency=0.6,
-            acceptance_half_angle_deg=3.0)
+    e = CCD(
+        rows=2,
+        columns=2,
+        pitch_m=p,
+        fill_factor=0.5,
+        quantum_efficiency=0.6,
+        microlens_efficiency=0.6,
+        acceptance_half_angle_deg=3.0,
+    )
     frac = math.sin(math.radians(3.0)) ** 2 * 257.0
     assert e.emva_quantum_efficiency(550.0, 8.0)[0] == pytest.approx(0.6 * 0.8 * frac, rel=1e-12)
 
@@ -160,8 +192,7 @@ def test_acceptance_f_number_equals_half_angle_in_the_spec():
 
 
 def test_dark_current_doubles_every_stated_kelvins():
-    s = _sensor(dark_current_e_per_s=0.08, dark_reference_temperature_c=0.0, temperature_c=-10.0,
-                dark_doubling_k=5.0)
+    s = _sensor(dark_current_e_per_s=0.08, dark_reference_temperature_c=0.0, temperature_c=-10.0, dark_doubling_k=5.0)
     assert s.dark_current_at_temperature_e_per_s == pytest.approx(0.02, rel=1e-12)
     assert s.dark_electrons(100.0) == pytest.approx(2.0, rel=1e-12)
     hot = _sensor(dark_current_e_per_s=3.0, dark_reference_temperature_c=20.0, temperature_c=44.0, dark_doubling_k=8.0)
@@ -172,8 +203,9 @@ def test_dark_current_doubles_every_stated_kelvins():
 
 
 def test_qe_preset_curves_are_scaled_to_the_stated_peak():
-    spec = CCDSensor.model_validate({"kind": "ccd", "cfa": "GRBG", "qe_preset": "Nikon 5100 (NPL)",
-                                     "qe_peak": {"R": 0.4, "G": 0.55, "B": 0.35}})
+    spec = CCDSensor.model_validate(
+        {"kind": "ccd", "cfa": "GRBG", "qe_preset": "Nikon 5100 (NPL)", "qe_peak": {"R": 0.4, "G": 0.55, "B": 0.35}}
+    )
     s = from_spec(spec)
     assert s.class_names == ["G", "R", "B"]
     peaks = {n: q.values.max() for n, q in zip(s.class_names, s.quantum_efficiency_curves())}
@@ -187,12 +219,26 @@ def test_engine_electrons_per_colour_class_follow_the_closed_form():
     # uniform grey radiance L: electrons_c = L·A·G·t·η_c·(λ₂² − λ₁²)/(2hc)·1e-9 on the class's band
     L, t, p, N = 2e-3, 0.02, 3e-6, 2.0
     curves = {"R": ((600.0, 700.0), 0.2), "G": ((500.0, 600.0), 0.5), "B": ((400.0, 500.0), 0.3)}
-    qe = {k: {"wavelengths_nm": [b[0], b[0] + 1e-6, b[1] - 1e-6, b[1]], "values": [0.0, v, v, 0.0]}
-          for k, (b, v) in curves.items()}
-    r = engine.capture({"scene": {"kind": "uniform", "radiance": L},
-                        "sensor": {"kind": "ccd", "rows": 4, "columns": 6, "pitch_m": p, "f_number": N,
-                                   "cfa": "BGGR", "qe_curves": qe},
-                        "exposure_s": t, "output_quantity": "electrons"})
+    qe = {
+        k: {"wavelengths_nm": [b[0], b[0] + 1e-6, b[1] - 1e-6, b[1]], "values": [0.0, v, v, 0.0]}
+        for k, (b, v) in curves.items()
+    }
+    r = engine.capture(
+        {
+            "scene": {"kind": "uniform", "radiance": L},
+            "sensor": {
+                "kind": "ccd",
+                "rows": 4,
+                "columns": 6,
+                "pitch_m": p,
+                "f_number": N,
+                "cfa": "BGGR",
+                "qe_curves": qe,
+            },
+            "exposure_s": t,
+            "output_quantity": "electrons",
+        }
+    )
     G = math.pi / (1 + 4 * N * N)
     letters = [["B", "G"], ["G", "R"]]
     for row in range(4):

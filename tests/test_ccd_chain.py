@@ -12,8 +12,17 @@ from sensor_models.ccd import CCD, Electronics, bloom_columns, from_spec
 from sensor_models.presets import PRESET_NAMES
 from sensor_models.spec import CCDSensor
 from service import app as engine
-OFF = Electronics(shot_noise=False, dark_current=False, prnu=False, dsnu=False, full_well=False, blooming=False,
-                  read_noise=False, quantization=False)
+
+OFF = Electronics(
+    shot_noise=False,
+    dark_current=False,
+    prnu=False,
+    dsnu=False,
+    full_well=False,
+    blooming=False,
+    read_noise=False,
+    quantization=False,
+)
 
 
 def _only(**on) -> Electronics:
@@ -21,8 +30,16 @@ def _only(**on) -> Electronics:
 
 
 def _sensor(**kw) -> CCD:
-    base = dict(rows=64, columns=64, pitch_m=5e-6, read_noise_e=0.0, conversion_gain_dn_per_e=1.0, offset_dn=0.0,
-                bit_depth=32, full_well_e=1e12)
+    base = dict(
+        rows=64,
+        columns=64,
+        pitch_m=5e-6,
+        read_noise_e=0.0,
+        conversion_gain_dn_per_e=1.0,
+        offset_dn=0.0,
+        bit_depth=32,
+        full_well_e=1e12,
+    )
     base.update(kw)
     return CCD(**base)
 
@@ -60,12 +77,27 @@ def test_prnu_and_dsnu_are_the_stated_rms_patterns():
 
 def test_engine_capture_keeps_the_pattern_across_sampling_seeds():
     def dn(sampling_seed, serial_seed):
-        return engine.capture({
-            "scene": {"kind": "uniform", "radiance": 1e-3},
-            "sensor": {"kind": "ccd", "rows": 16, "columns": 16, "prnu_percent": 2.0, "dsnu_e": 5.0,
-                       "serial_seed": serial_seed, "offset_dn": 100.0, "full_well_e": 1e9, "bit_depth": 16,
-                       "electronics": {"shot_noise": False, "read_noise": False, "quantization": False}},
-            "sampling": {"seed": sampling_seed}, "exposure_s": 0.01, "output_quantity": "dn"}).mean
+        return engine.capture(
+            {
+                "scene": {"kind": "uniform", "radiance": 1e-3},
+                "sensor": {
+                    "kind": "ccd",
+                    "rows": 16,
+                    "columns": 16,
+                    "prnu_percent": 2.0,
+                    "dsnu_e": 5.0,
+                    "serial_seed": serial_seed,
+                    "offset_dn": 100.0,
+                    "full_well_e": 1e9,
+                    "bit_depth": 16,
+                    "electronics": {"shot_noise": False, "read_noise": False, "quantization": False},
+                },
+                "sampling": {"seed": sampling_seed},
+                "exposure_s": 0.01,
+                "output_quantity": "dn",
+            }
+        ).mean
+
     a, b, c = dn(1, 42), dn(2, 42), dn(1, 43)
     np.testing.assert_allclose(a, b, rtol=1e-9)  # only the Monte Carlo estimate of a uniform scene differs
     assert np.std(a) > 0
@@ -165,7 +197,7 @@ def test_emva_mean_and_temporal_variance_for_every_preset(name):
             n = int(m.sum())
             # conditional on this sensor's patterns (their sample means are not exactly 0 and 1)
             mean_expected = K * (mu_e * gain[m].mean() + mu_d + offs[m].mean()) + s.offset_dn
-            var_expected = K * K * (s.read_noise_e ** 2 + mu_d + mu_e * gain[m].mean()) + 1.0 / 12.0
+            var_expected = K * K * (s.read_noise_e**2 + mu_d + mu_e * gain[m].mean()) + 1.0 / 12.0
             mean = 0.5 * (a[m].mean() + b[m].mean())
             var = np.var(a[m] - b[m], ddof=1) / 2
             assert abs(mean - mean_expected) < 6 * math.sqrt(var_expected / (2 * n)) + 1e-9, (name, frac, c)
@@ -220,7 +252,7 @@ def test_thirty_two_bit_adc_is_exact_to_its_top_code():
     charge = np.array([0.0, 1.0, 4_000_000_001.0, 4294967295.0, 4294967296.0, 1e12])
     dn = s.read_out(charge, np.random.default_rng(0))
     assert dn.tolist() == [0.0, 1.0, 4_000_000_001.0, 4294967295.0, 4294967295.0, 4294967295.0]
-    assert s.max_dn == 2 ** 32 - 1
+    assert s.max_dn == 2**32 - 1
 
 
 def test_float32_input_is_computed_in_float64():
@@ -233,8 +265,16 @@ def test_float32_input_is_computed_in_float64():
 
 
 def test_switches_stop_the_chain_at_each_stage():
-    s = _sensor(conversion_gain_dn_per_e=0.25, offset_dn=12.0, read_noise_e=4.0, dark_current_e_per_s=100.0,
-                prnu_percent=3.0, dsnu_e=2.0, full_well_e=3000.0, bit_depth=12)
+    s = _sensor(
+        conversion_gain_dn_per_e=0.25,
+        offset_dn=12.0,
+        read_noise_e=4.0,
+        dark_current_e_per_s=100.0,
+        prnu_percent=3.0,
+        dsnu_e=2.0,
+        full_well_e=3000.0,
+        bit_depth=12,
+    )
     e = np.linspace(0.0, 4000.0, 64 * 64).reshape(64, 64)
     rng = np.random.default_rng(0)
     np.testing.assert_allclose(s.read_out(s.collect(e, 0.5, rng, OFF), rng, OFF), 0.25 * e + 12.0, rtol=1e-15)
@@ -250,21 +290,36 @@ def test_switches_stop_the_chain_at_each_stage():
 
 
 def test_capture_of_a_huge_radiance_is_finite_in_every_quantity():
-    req = {"scene": {"kind": "uniform", "radiance": 1e12},
-           "sensor": {"kind": "ccd", "rows": 4, "columns": 4, "pitch_m": 1e-2, "f_number": None,
-                      "wavelength_range_nm": [100.0, 3000.0], "quantum_efficiency": 1.0, "full_well_e": 1e12,
-                      "conversion_gain_dn_per_e": 1e6, "bit_depth": 32},
-           "exposure_s": 3600.0}
+    req = {
+        "scene": {"kind": "uniform", "radiance": 1e12},
+        "sensor": {
+            "kind": "ccd",
+            "rows": 4,
+            "columns": 4,
+            "pitch_m": 1e-2,
+            "f_number": None,
+            "wavelength_range_nm": [100.0, 3000.0],
+            "quantum_efficiency": 1.0,
+            "full_well_e": 1e12,
+            "conversion_gain_dn_per_e": 1e6,
+            "bit_depth": 32,
+        },
+        "exposure_s": 3600.0,
+    }
     for q in ("photons", "electrons", "collected_electrons", "dn"):
         r = engine.capture({**req, "output_quantity": q})
         assert np.all(np.isfinite(r.mean)) and np.all(np.isfinite(r.mean.astype(np.float32))), q
-    assert r.mean.max() == 2 ** 32 - 1
+    assert r.mean.max() == 2**32 - 1
 
 
 def test_preset_capture_is_reproducible_and_uses_the_preset():
-    req = {"scene": {"kind": "uniform", "radiance": 2e-3},
-           "sensor": {"preset": "imx363", "rows": 16, "columns": 16}, "exposure_s": 0.01,
-           "sampling": {"seed": 5}, "output_quantity": "dn"}
+    req = {
+        "scene": {"kind": "uniform", "radiance": 2e-3},
+        "sensor": {"preset": "imx363", "rows": 16, "columns": 16},
+        "exposure_s": 0.01,
+        "sampling": {"seed": 5},
+        "output_quantity": "dn",
+    }
     a, b = engine.capture(req), engine.capture(req)
     assert a.mean.tobytes() == b.mean.tobytes()
     assert a.request["sensor"]["cfa"] == "RGGB" and a.request["sensor"]["bit_depth"] == 10

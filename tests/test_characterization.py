@@ -11,12 +11,12 @@ import pytest
 from scipy.optimize import minimize_scalar
 from scipy.stats import norm
 
-from service.app.characterize import characterize
-from service.app.plots import characterization_figure_png
 from sensor_models import characterization as ch
 from sensor_models.ccd import from_spec
 from sensor_models.presets import PRESET_NAMES
 from sensor_models.spec import CCDSensor
+from service.app.characterize import characterize
+from service.app.plots import characterization_figure_png
 from service.engine.errors import InputError
 
 
@@ -40,7 +40,7 @@ def test_recovers_gain_dark_noise_saturation_and_qe(results, name):
         clip = min(ccd.full_well_e, (ccd.max_dn - ccd.offset_dn) / ccd.conversion_gain_dn_per_e)
         mu_d = ccd.dark_electrons(t)
         assert f["system_gain_dn_per_e"] == pytest.approx(ccd.conversion_gain_dn_per_e, rel=0.02)
-        assert f["temporal_dark_noise_e"] == pytest.approx(math.sqrt(ccd.read_noise_e ** 2 + mu_d), rel=0.05)
+        assert f["temporal_dark_noise_e"] == pytest.approx(math.sqrt(ccd.read_noise_e**2 + mu_d), rel=0.05)
         assert f["quantum_efficiency"] == pytest.approx(qe, rel=0.02)
         assert f["saturation_capacity_plateau_e"] == pytest.approx(clip - mu_d, rel=0.02)
         # EMVA's saturation point (variance maximum) lies below the clip level, by a few σ
@@ -67,7 +67,7 @@ def _clipped_normal_variance(m, v, c):
     phi, cdf = norm.pdf(a), norm.cdf(a)
     ey = m * cdf - s * phi + c * (1 - cdf)
     ey2 = (m * m + v) * cdf - s * (m + c) * phi + c * c * (1 - cdf)
-    return ey2 - ey ** 2
+    return ey2 - ey**2
 
 
 def _emva_saturation_closed_form(ccd, channel, wavelength_nm, exposure_s, roi):
@@ -85,11 +85,12 @@ def _emva_saturation_closed_form(ccd, channel, wavelength_nm, exposure_s, roi):
         photo = eta * mu_p * g
         if c.full_well_e <= adc:
             return np.mean(_clipped_normal_variance(photo + mu_d + d, photo + mu_d, c.full_well_e))
-        return np.mean(_clipped_normal_variance(photo + mu_d + d, photo + mu_d + c.read_noise_e ** 2, adc))
+        return np.mean(_clipped_normal_variance(photo + mu_d + d, photo + mu_d + c.read_noise_e**2, adc))
 
     top = c.saturation_e / eta
-    best = minimize_scalar(lambda x: -variance(x), bounds=(0.8 * top, top), method="bounded",
-                           options={"xatol": 1e-7 * top})
+    best = minimize_scalar(
+        lambda x: -variance(x), bounds=(0.8 * top, top), method="bounded", options={"xatol": 1e-7 * top}
+    )
     return eta * best.x
 
 
@@ -98,8 +99,13 @@ def test_emva_saturation_point_matches_its_definition_in_closed_form(results, na
     res = results[name]
     ccd = from_spec(CCDSensor.model_validate({"preset": name}))
     for c in res["channels"]:
-        expected = _emva_saturation_closed_form(ccd, ccd.class_names.index(c["channel"]), c["wavelength_nm"],
-                                                res["conditions"]["exposure_s"], res["conditions"]["roi"])
+        expected = _emva_saturation_closed_form(
+            ccd,
+            ccd.class_names.index(c["channel"]),
+            c["wavelength_nm"],
+            res["conditions"]["exposure_s"],
+            res["conditions"]["roi"],
+        )
         assert c["figures"]["saturation_capacity_e"] == pytest.approx(expected, rel=0.02)
 
 
@@ -147,9 +153,18 @@ def test_dark_current_and_spatial_analysis_on_model_data():
 
 # ---------------------------------------------------------------- geometry, reproducibility, errors, plot
 def test_microlens_and_acceptance_enter_the_measured_qe():
-    sensor = {"kind": "ccd", "rows": 64, "columns": 64, "quantum_efficiency": 0.7, "fill_factor": 0.5,
-              "microlens": {"efficiency": 0.6, "acceptance_half_angle_deg": 3.0}, "read_noise_e": 3.0,
-              "full_well_e": 30000, "conversion_gain_dn_per_e": 0.1, "offset_dn": 20}
+    sensor = {
+        "kind": "ccd",
+        "rows": 64,
+        "columns": 64,
+        "quantum_efficiency": 0.7,
+        "fill_factor": 0.5,
+        "microlens": {"efficiency": 0.6, "acceptance_half_angle_deg": 3.0},
+        "read_noise_e": 3.0,
+        "full_well_e": 30000,
+        "conversion_gain_dn_per_e": 0.1,
+        "offset_dn": 20,
+    }
     res = characterize({"sensor": sensor, "steps": 30, "refine_steps": 0, "spatial_frames": 4})
     expected = 0.7 * (0.5 + 0.6 * 0.5) * min(1.0, math.sin(math.radians(3.0)) ** 2 * (1 + 4 * 64))
     assert res["channels"][0]["figures"]["quantum_efficiency"] == pytest.approx(expected, rel=0.02)
@@ -167,8 +182,9 @@ def test_same_request_and_seed_give_the_same_bytes():
 def test_png_plot_is_a_png():
     from PIL import Image
 
-    res = characterize({"sensor": {"preset": "imx363"}, "roi_rows": 32, "roi_columns": 32, "steps": 20,
-                           "channels": ["G", "B"]})
+    res = characterize(
+        {"sensor": {"preset": "imx363"}, "roi_rows": 32, "roi_columns": 32, "steps": 20, "channels": ["G", "B"]}
+    )
     im = Image.open(io.BytesIO(characterization_figure_png(res)))
     assert im.format == "PNG" and im.size == (1100, 450)
     assert [c["channel"] for c in res["channels"]] == ["G", "B"]

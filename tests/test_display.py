@@ -6,6 +6,8 @@ import pytest
 from display_models.colour_model import decode, rgb_to_xyz_matrix
 from display_models.sample_and_hold import SampleAndHold
 from service import app as engine
+
+
 def _srgb_decode(v):
     v = np.asarray(v, dtype=float)
     return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
@@ -32,9 +34,12 @@ def test_white_is_d65_at_peak_luminance():
 
 
 def _request(values, ff, s, spp=16, sampler="jittered", **kw):
-    return {"image": {"values": values, "dtype": "uint8", "encoding": "srgb"},
-            "display": {"kind": "sample_and_hold", "pitch_m": 2e-4, "fill_factor": ff, "peak_luminance_cd_m2": 120.0},
-            "oversampling": s, "sampling": {"sampler": sampler, "samples_per_pixel": spp, "seed": 2, **kw}}
+    return {
+        "image": {"values": values, "dtype": "uint8", "encoding": "srgb"},
+        "display": {"kind": "sample_and_hold", "pitch_m": 2e-4, "fill_factor": ff, "peak_luminance_cd_m2": 120.0},
+        "oversampling": s,
+        "sampling": {"sampler": sampler, "samples_per_pixel": spp, "seed": 2, **kw},
+    }
 
 
 def _exact_luminance(values, ff, s, pitch=2e-4, peak=120.0):
@@ -50,12 +55,13 @@ def _exact_luminance(values, ff, s, pitch=2e-4, peak=120.0):
     py_c = ((h - 1) / 2 - np.arange(h)) * pitch
 
     def overlap(a0, a1, c):  # (cells,), (pixels,) → (cells, pixels)
-        return np.clip(np.minimum(a1[:, None], c[None, :] + side / 2) - np.maximum(a0[:, None], c[None, :] - side / 2),
-                       0, None)
+        return np.clip(
+            np.minimum(a1[:, None], c[None, :] + side / 2) - np.maximum(a0[:, None], c[None, :] - side / 2), 0, None
+        )
 
     ox = overlap(edges_x[:-1], edges_x[1:], px_c)  # (W·s, w)
     oy = overlap(edges_y[1:], edges_y[:-1], py_c)  # (H·s, h)
-    return oy @ lum @ ox.T / cell ** 2
+    return oy @ lum @ ox.T / cell**2
 
 
 @pytest.mark.parametrize("ff", [1.0, 0.5, 0.3])
@@ -93,7 +99,7 @@ def test_rgb_image_and_black_pixels():
     xyz = r.xyz
     m = rgb_to_xyz_matrix("sRGB") * 120.0
     np.testing.assert_allclose(xyz[0, 0], m[:, 0], rtol=1e-12)  # red primary
-    np.testing.assert_array_equal(xyz[0, 2:], 0.0)               # black pixel emits nothing
+    np.testing.assert_array_equal(xyz[0, 2:], 0.0)  # black pixel emits nothing
     np.testing.assert_allclose(r.mean[2:, 2:], 120.0, rtol=1e-12)  # white
     assert r.units.startswith("cd/m²")
 
@@ -106,7 +112,7 @@ def test_display_scene_is_zero_outside_the_panel():
     far = scene.radiance(np.array([5e-3, -5e-3, 0.0]), np.array([0.0, 0.0, 1.0001e-3]))
     np.testing.assert_array_equal(far, 0.0)
     inside = scene.radiance(np.array([0.5e-3, -0.2e-3]), np.array([0.3e-3, -0.9e-3]))
-    np.testing.assert_array_equal(inside, 1.0)   # basis coefficients: full drive of each primary
+    np.testing.assert_array_equal(inside, 1.0)  # basis coefficients: full drive of each primary
 
 
 def test_auto_method_uses_the_closed_form_and_monte_carlo_agrees():

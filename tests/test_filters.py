@@ -79,12 +79,8 @@ def test_sinc_at_zero_and_tiny_offsets():
 
 
 def test_sinc_warning_and_other_filters_have_none():
-    assert Sinc().warnings == (
-        "ideal sinc truncated at radius 8 samples; true sinc has infinite extent",
-    )
-    assert Sinc(4.5).warnings == (
-        "ideal sinc truncated at radius 4.5 samples; true sinc has infinite extent",
-    )
+    assert Sinc().warnings == ("ideal sinc truncated at radius 8 samples; true sinc has infinite extent",)
+    assert Sinc(4.5).warnings == ("ideal sinc truncated at radius 4.5 samples; true sinc has infinite extent",)
     for f in FILTERS:
         if not isinstance(f, Sinc):
             assert f.warnings == ()
@@ -338,7 +334,9 @@ def test_truncated_gaussian_response_exact_closed_form():
     g = Gaussian(0.5, radius=1.0)  # heavy truncation so the untruncated form is wrong
     f = np.linspace(0.0, 1.5, 16)
     a = 1.0 / (0.5 * math.sqrt(2))
-    exact = np.exp(-2 * np.pi**2 * 0.25 * f**2) * special.erf(a + 1j * np.pi * math.sqrt(2) * 0.5 * f).real / special.erf(a)
+    exact = (
+        np.exp(-2 * np.pi**2 * 0.25 * f**2) * special.erf(a + 1j * np.pi * math.sqrt(2) * 0.5 * f).real / special.erf(a)
+    )
     H = g.frequency_response(f)
     np.testing.assert_allclose(H, exact, atol=1e-9)
     untruncated = np.exp(-2 * np.pi**2 * 0.25 * f**2)
@@ -402,8 +400,16 @@ def test_bad_2d_form():
 # --------------------------------------------------------------------------
 def test_registry_names_and_aliases():
     assert FILTER_NAMES == (
-        "box", "tent", "gaussian", "mitchell", "bspline", "catmull_rom",
-        "mitchell_netravali", "lanczos", "kaiser_sinc", "sinc",
+        "box",
+        "tent",
+        "gaussian",
+        "mitchell",
+        "bspline",
+        "catmull_rom",
+        "mitchell_netravali",
+        "lanczos",
+        "kaiser_sinc",
+        "sinc",
     )
     assert make_filter("bspline") == Mitchell(1.0, 0.0)
     assert make_filter("catmull_rom") == Mitchell(0.0, 0.5)

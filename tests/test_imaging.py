@@ -4,20 +4,38 @@ import math
 
 import numpy as np
 import pytest
-from scipy.constants import c as C_LIGHT, h as H_PLANCK
+from scipy.constants import c as C_LIGHT
+from scipy.constants import h as H_PLANCK
 
 from service import app as engine
+from service.engine.imaging import AiryPSF
 from service.engine.optics import Pinhole, ThinLens, concentric_disk, disk_irradiance_factor
 from service.engine.shutter import Shutter, _trapezoid_inverse_cdf, flicker_exposure_factor
 from service.engine.spectra import Spectrum, cmfs, flat, illuminant, integrate_product
-from service.engine.imaging import AiryPSF
 
 
-def cap(scene, rows=16, columns=16, pitch=5e-6, optics=None, spp=16, sampler="jittered", quantity="filtered_radiance",
-        exposure=0.01, shutter=None, seed=0, **sampling):
-    req = {"scene": scene, "sensor": {"kind": "ccd", "rows": rows, "columns": columns, "pitch_m": pitch},
-           "exposure_s": exposure, "optics": optics, "output_quantity": quantity,
-           "sampling": {"sampler": sampler, "samples_per_pixel": spp, "seed": seed, **sampling}}
+def cap(
+    scene,
+    rows=16,
+    columns=16,
+    pitch=5e-6,
+    optics=None,
+    spp=16,
+    sampler="jittered",
+    quantity="filtered_radiance",
+    exposure=0.01,
+    shutter=None,
+    seed=0,
+    **sampling,
+):
+    req = {
+        "scene": scene,
+        "sensor": {"kind": "ccd", "rows": rows, "columns": columns, "pitch_m": pitch},
+        "exposure_s": exposure,
+        "optics": optics,
+        "output_quantity": quantity,
+        "sampling": {"sampler": sampler, "samples_per_pixel": spp, "seed": seed, **sampling},
+    }
     if shutter:
         req["shutter"] = shutter
     return engine.capture(req)
@@ -47,7 +65,7 @@ def test_disk_view_factor_matches_quadrature(h):
 def test_thin_lens_on_axis_throughput_is_pi_sin2():
     lens = ThinLens(0.05, 2.0, math.inf, 10.0)
     a = 0.05 / 4
-    assert lens.throughput_sr == pytest.approx(math.pi * a * a / (0.05 ** 2 + a * a), rel=1e-14)
+    assert lens.throughput_sr == pytest.approx(math.pi * a * a / (0.05**2 + a * a), rel=1e-14)
     assert lens.throughput_sr == pytest.approx(disk_irradiance_factor(0.0, 0.05, a), rel=1e-12)
 
 
@@ -55,8 +73,16 @@ def test_uniform_scene_through_thin_lens_shows_exact_relative_illumination():
     # wide sensor (10 mm) behind a 10 mm lens: strong cos⁴-type fall-off, sampled pupil (planner off)
     pitch, n = 1e-3, 10
     optics = {"kind": "thin_lens", "focal_length_m": 0.01, "f_number": 2.0, "scene_distance_m": 5.0}
-    r = cap({"kind": "uniform", "radiance": 3.0}, rows=n, columns=n, pitch=pitch, optics=optics, spp=64,
-            planner=False, method="monte_carlo")
+    r = cap(
+        {"kind": "uniform", "radiance": 3.0},
+        rows=n,
+        columns=n,
+        pitch=pitch,
+        optics=optics,
+        spp=64,
+        planner=False,
+        method="monte_carlo",
+    )
     lens = ThinLens(0.01, 2.0, math.inf, 5.0)
     # reference: view factor averaged over each pixel (dense midpoint rule)
     k = 24
@@ -66,8 +92,11 @@ def test_uniform_scene_through_thin_lens_shows_exact_relative_illumination():
             xc, yc = (j - (n - 1) / 2) * pitch, ((n - 1) / 2 - i) * pitch
             off = (np.arange(k) + 0.5) / k - 0.5
             xs, ys = np.meshgrid(xc + off * pitch, yc + off * pitch)
-            ref[i, j] = 3.0 * np.mean(disk_irradiance_factor(np.hypot(xs, ys), lens.image_distance_m,
-                                                             lens.pupil_radius_m)) / lens.throughput_sr
+            ref[i, j] = (
+                3.0
+                * np.mean(disk_irradiance_factor(np.hypot(xs, ys), lens.image_distance_m, lens.pupil_radius_m))
+                / lens.throughput_sr
+            )
     z = np.abs(r.mean - ref) / r.std_error
     assert np.mean(z < 4) > 0.95
     assert ref[0, 0] < 0.75 * ref[n // 2, n // 2]  # the fall-off is real
@@ -80,11 +109,18 @@ def test_uniform_scene_through_thin_lens_shows_exact_relative_illumination():
 
 def test_thin_lens_electrons_on_axis_equal_the_photon_count():
     optics = {"kind": "thin_lens", "focal_length_m": 0.05, "f_number": 4.0, "scene_distance_m": 3.0}
-    r = cap({"kind": "uniform", "radiance": 0.02}, rows=2, columns=2, pitch=2e-6, optics=optics,
-            quantity="electrons", exposure=0.005)
+    r = cap(
+        {"kind": "uniform", "radiance": 0.02},
+        rows=2,
+        columns=2,
+        pitch=2e-6,
+        optics=optics,
+        quantity="electrons",
+        exposure=0.005,
+    )
     a, si = 0.05 / 8, 0.05
     G = math.pi * a * a / (si * si + a * a)
-    spectral = (700 ** 2 - 400 ** 2) / 2 * 1e-9 / (H_PLANCK * C_LIGHT)
+    spectral = (700**2 - 400**2) / 2 * 1e-9 / (H_PLANCK * C_LIGHT)
     expected = 0.02 * (2e-6) ** 2 * G * 0.005 * spectral * 0.6
     np.testing.assert_allclose(r.mean, expected, rtol=1e-6)  # 2 µm pixels 2.5 µm off axis: cos⁴ ≈ 1 − 1e-8
 
@@ -103,8 +139,15 @@ def test_defocus_blur_is_the_geometric_blur_circle():
     blur = lens.blur_diameter_m()
     pitch = blur / 16
     cols = 48
-    r = cap({"kind": "slanted_edge", "angle_deg": 0.0, "contrast": 1.0, "mean_radiance": 1.0},
-            rows=1, columns=cols, pitch=pitch, optics=optics, spp=256, sampler="sobol")
+    r = cap(
+        {"kind": "slanted_edge", "angle_deg": 0.0, "contrast": 1.0, "mean_radiance": 1.0},
+        rows=1,
+        columns=cols,
+        pitch=pitch,
+        optics=optics,
+        spp=256,
+        sampler="sobol",
+    )
     x = (np.arange(cols) - (cols - 1) / 2) * pitch
     expect = 2.0 * _disk_esf(x, blur / 2)
     np.testing.assert_allclose(r.mean[0], expect, atol=0.03)
@@ -131,16 +174,35 @@ def test_trapezoid_shutter_samples_its_shape():
 
 def test_trapezoid_effective_exposure_scales_electrons():
     a = cap({"kind": "uniform", "radiance": 1e-3}, rows=2, columns=2, quantity="electrons", exposure=0.01)
-    b = cap({"kind": "uniform", "radiance": 1e-3}, rows=2, columns=2, quantity="electrons", exposure=0.01,
-            shutter={"open_s": 0.002, "close_s": 0.004})
+    b = cap(
+        {"kind": "uniform", "radiance": 1e-3},
+        rows=2,
+        columns=2,
+        quantity="electrons",
+        exposure=0.01,
+        shutter={"open_s": 0.002, "close_s": 0.004},
+    )
     np.testing.assert_allclose(b.mean / a.mean, 0.007 / 0.01, rtol=1e-12)
 
 
 def test_motion_blur_of_a_moving_edge_is_a_ramp_of_width_v_t():
     v, T, pitch, cols = 1e-3, 0.02, 1e-6, 40  # blur 20 µm = 20 pixels
-    r = cap({"kind": "slanted_edge", "angle_deg": 0.0, "contrast": 1.0, "mean_radiance": 1.0,
-             "velocity_m_s": [v, 0.0], "center_m": [-1e-5, 0.0]}, rows=1, columns=cols, pitch=pitch,
-            exposure=T, spp=64, sampler="sobol")
+    r = cap(
+        {
+            "kind": "slanted_edge",
+            "angle_deg": 0.0,
+            "contrast": 1.0,
+            "mean_radiance": 1.0,
+            "velocity_m_s": [v, 0.0],
+            "center_m": [-1e-5, 0.0],
+        },
+        rows=1,
+        columns=cols,
+        pitch=pitch,
+        exposure=T,
+        spp=64,
+        sampler="sobol",
+    )
     assert r.plan["dimensions"]["time"]["status"] == "sampled"
     x = (np.arange(cols) - (cols - 1) / 2) * pitch
     # edge moves from −10 µm to +10 µm: bright fraction at x is the fraction of time the edge is left of x
@@ -151,9 +213,22 @@ def test_motion_blur_of_a_moving_edge_is_a_ramp_of_width_v_t():
 def test_rolling_shutter_skews_a_moving_vertical_edge():
     v, delay, pitch = 2e-3, 1e-3, 1e-6  # each row later by 1 ms: edge 2 µm further right per row
     rows, cols = 6, 40
-    r = cap({"kind": "slanted_edge", "angle_deg": 0.0, "contrast": 1.0, "mean_radiance": 1.0,
-             "velocity_m_s": [v, 0.0], "center_m": [-1.5e-5, 0.0]}, rows=rows, columns=cols, pitch=pitch,
-            exposure=1e-5, spp=16, shutter={"line_delay_s": delay})
+    r = cap(
+        {
+            "kind": "slanted_edge",
+            "angle_deg": 0.0,
+            "contrast": 1.0,
+            "mean_radiance": 1.0,
+            "velocity_m_s": [v, 0.0],
+            "center_m": [-1.5e-5, 0.0],
+        },
+        rows=rows,
+        columns=cols,
+        pitch=pitch,
+        exposure=1e-5,
+        spp=16,
+        shutter={"line_delay_s": delay},
+    )
     # edge position per row: where the bright fraction crosses 1/2
     pos = []
     x = (np.arange(cols) - (cols - 1) / 2) * pitch
@@ -195,8 +270,9 @@ def test_product_integral_reproduces_colour_sd_to_xyz():
     shape = colour.SpectralShape(360, 830, 1)
     cm = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
     ill = colour.SDS_ILLUMINANTS["D65"].copy().align(shape)
-    ref = colour.sd_to_XYZ(sd.copy().align(shape, interpolator=colour.LinearInterpolator), cm, ill,
-                           method="Integration")
+    ref = colour.sd_to_XYZ(
+        sd.copy().align(shape, interpolator=colour.LinearInterpolator), cm, ill, method="Integration"
+    )
     x, y, z = cmfs()
     # resample the reflectance on the illuminant's grid (as sd_to_XYZ aligns everything to 1 nm)
     grid = np.arange(360.0, 831.0)
@@ -217,10 +293,13 @@ def test_lines_are_integrated_exactly_on_and_between_samples():
 @pytest.mark.parametrize("planner", [True, False])
 def test_laser_line_scene_electrons_exact_with_and_without_planner(planner):
     wl, P = 532.0, 0.05  # W·sr⁻¹·m⁻² in one line
-    scene = {"kind": "uniform", "radiance": 1.0,
-             "spectrum": {"kind": "table", "lines": [{"wavelength_nm": wl, "radiance_w_sr_m2": P}]}}
+    scene = {
+        "kind": "uniform",
+        "radiance": 1.0,
+        "spectrum": {"kind": "table", "lines": [{"wavelength_nm": wl, "radiance_w_sr_m2": P}]},
+    }
     r = cap(scene, rows=2, columns=2, quantity="electrons", exposure=1e-3, planner=planner)
-    G = math.pi / (1 + 4 * 2.8 ** 2)
+    G = math.pi / (1 + 4 * 2.8**2)
     expected = P * (5e-6) ** 2 * G * 1e-3 * 0.6 * wl * 1e-9 / (H_PLANCK * C_LIGHT)
     np.testing.assert_allclose(r.mean, expected, rtol=1e-9)
     assert r.plan["dimensions"]["wavelength"]["status"] == ("exact" if planner else "sampled")
@@ -251,19 +330,25 @@ def test_spectral_scene_filtered_radiance_is_the_q_weighted_mean():
 def test_planner_never_worse_than_planner_off_at_equal_cost():
     from tests_exact_helpers import rmse_against
 
-    flick = {"kind": "zone_plate", "k": 5e8, "amplitude": 0.5, "offset": 1.0,
-             "flicker": {"frequency_hz": 90.0, "modulation": 1.0}}
+    flick = {
+        "kind": "zone_plate",
+        "k": 5e8,
+        "amplitude": 0.5,
+        "offset": 1.0,
+        "flicker": {"frequency_hz": 90.0, "modulation": 1.0},
+    }
     for scene in (flick, {"kind": "zone_plate", "k": 5e8, "amplitude": 0.5, "offset": 1.0}):
         on = [rmse_against(cap(scene, spp=16, seed=s, exposure=0.003)) for s in range(3)]
-        off = [rmse_against(cap(scene, spp=16, seed=s, exposure=0.003, planner=False, method="monte_carlo"))
-               for s in range(3)]
+        off = [
+            rmse_against(cap(scene, spp=16, seed=s, exposure=0.003, planner=False, method="monte_carlo"))
+            for s in range(3)
+        ]
         assert np.mean(on) <= np.mean(off) * 1.0000001
 
 
 def test_adaptive_sampling_reaches_the_target_and_spends_where_needed():
     scene = {"kind": "slanted_edge", "angle_deg": 7.0, "contrast": 0.5, "mean_radiance": 1.0}
-    r = cap(scene, rows=16, columns=16, spp=8, method="monte_carlo", target_rel_error=0.01,
-            max_samples_per_pixel=4096)
+    r = cap(scene, rows=16, columns=16, spp=8, method="monte_carlo", target_rel_error=0.01, max_samples_per_pixel=4096)
     used = r.plan["samples_used"]
     assert used["max"] > used["mean"] > 8  # edge pixels got more samples than flat ones
     ok = r.std_error <= 0.01 * np.abs(r.mean) + 1e-12
@@ -281,10 +366,21 @@ def test_airy_encircled_energy():
 
 
 def test_diffraction_samples_wavelength_and_blurs_an_edge():
-    optics = {"kind": "thin_lens", "focal_length_m": 0.05, "f_number": 16.0, "scene_distance_m": 1e6,
-              "diffraction": True}
-    r = cap({"kind": "slanted_edge", "angle_deg": 0.0, "contrast": 1.0, "mean_radiance": 1.0}, rows=1, columns=24,
-            pitch=1e-6, optics=optics, spp=64)
+    optics = {
+        "kind": "thin_lens",
+        "focal_length_m": 0.05,
+        "f_number": 16.0,
+        "scene_distance_m": 1e6,
+        "diffraction": True,
+    }
+    r = cap(
+        {"kind": "slanted_edge", "angle_deg": 0.0, "contrast": 1.0, "mean_radiance": 1.0},
+        rows=1,
+        columns=24,
+        pitch=1e-6,
+        optics=optics,
+        spp=64,
+    )
     assert r.plan["dimensions"]["wavelength"]["status"] == "sampled"
     row = r.mean[0]
     assert 0.05 < row[10] < 1.0 < row[13] < 1.95  # Airy disk radius 1.22 λN ≈ 11 µm spreads the edge
@@ -300,27 +396,43 @@ def test_grazing_incidence_weights_are_finite_and_non_negative():
 
 @pytest.mark.parametrize("N", [0.5, 1.4, 8.0, 64.0])
 def test_f_numbers_from_half_to_64(N):
-    r = cap({"kind": "uniform", "radiance": 1.0}, rows=2, columns=2, optics={"kind": "thin_lens",
-            "focal_length_m": 0.05, "f_number": N, "scene_distance_m": 2.0}, quantity="electrons")
+    r = cap(
+        {"kind": "uniform", "radiance": 1.0},
+        rows=2,
+        columns=2,
+        optics={"kind": "thin_lens", "focal_length_m": 0.05, "f_number": N, "scene_distance_m": 2.0},
+        quantity="electrons",
+    )
     a = 0.05 / (2 * N)
-    G = math.pi * a * a / (0.05 ** 2 + a * a)
+    G = math.pi * a * a / (0.05**2 + a * a)
     assert np.all(np.isfinite(r.mean)) and r.mean[0, 0] == pytest.approx(
-        1.0 * 25e-12 * G * 0.01 * 0.6 * (700 ** 2 - 400 ** 2) / 2 * 1e-9 / (H_PLANCK * C_LIGHT), rel=1e-6)
+        1.0 * 25e-12 * G * 0.01 * 0.6 * (700**2 - 400**2) / 2 * 1e-9 / (H_PLANCK * C_LIGHT), rel=1e-6
+    )
 
 
 @pytest.mark.parametrize("pitch", [0.5e-6, 50e-6])
 def test_pixel_sizes_and_huge_zone_plate_phase(pitch):
     k = 1e6 / (64 * pitch) ** 2  # k·r² ≥ 1e6 rad at the edge of a 128-pixel sensor
-    r = cap({"kind": "zone_plate", "k": k, "amplitude": 1.0, "offset": 1.0}, rows=128, columns=128, pitch=pitch,
-            method="exact")
+    r = cap(
+        {"kind": "zone_plate", "k": k, "amplitude": 1.0, "offset": 1.0},
+        rows=128,
+        columns=128,
+        pitch=pitch,
+        method="exact",
+    )
     assert np.all(np.isfinite(r.mean)) and np.all(r.mean >= -1e-9) and np.all(r.mean <= 2 + 1e-9)
 
 
 def test_radiances_1e_minus6_to_1e6_and_exposures_1us_to_100s():
     for L in (1e-6, 1e6):
         for t in (1e-6, 100.0):
-            r = cap({"kind": "checkerboard", "square_m": 5e-6, "low": L, "high": L * 10}, rows=4, columns=4,
-                    quantity="electrons", exposure=t)
+            r = cap(
+                {"kind": "checkerboard", "square_m": 5e-6, "low": L, "high": L * 10},
+                rows=4,
+                columns=4,
+                quantity="electrons",
+                exposure=t,
+            )
             assert np.all(np.isfinite(r.mean)) and np.all(r.mean > 0)
 
 
@@ -328,7 +440,12 @@ def test_radiances_1e_minus6_to_1e6_and_exposures_1us_to_100s():
 def test_ten_thousand_photosites_on_a_side(rows, columns):
     from tests_exact_helpers import rmse_against
 
-    r = cap({"kind": "zone_plate", "k": 1e8, "amplitude": 0.5, "offset": 0.5}, rows=rows, columns=columns,
-            spp=4, method="monte_carlo")
+    r = cap(
+        {"kind": "zone_plate", "k": 1e8, "amplitude": 0.5, "offset": 0.5},
+        rows=rows,
+        columns=columns,
+        spp=4,
+        method="monte_carlo",
+    )
     assert r.mean.shape == (rows, columns)
     assert rmse_against(r) < 5 * r.estimated_rmse

@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
+from exact import fresnel_box_mean_sin, grey_photons, pixel_boxes
 from scipy import stats
 
-from exact import fresnel_box_mean_sin, grey_photons, pixel_boxes
 from service import app as engine
-from service.engine.limits import Limits
 from service.engine.integrator import integrate
+from service.engine.limits import Limits
 from service.engine.photosites import BoxAperture, GridPhotosites
 from service.engine.samplers import SAMPLER_NAMES, make_sampler
 from service.engine.scenes import ZonePlate
@@ -15,14 +15,27 @@ from service.engine.scenes import ZonePlate
 RANDOMISED = [n for n in SAMPLER_NAMES if n != "grid"]
 
 
-def _capture(scene, sampler="jittered", spp=16, rows=48, columns=48, pitch=5e-6, quantity="filtered_radiance",
-             seed=0, method="monte_carlo", **sensor):
-    return engine.capture({
-        "scene": scene,
-        "sensor": {"kind": "ccd", "rows": rows, "columns": columns, "pitch_m": pitch, **sensor},
-        "sampling": {"sampler": sampler, "samples_per_pixel": spp, "seed": seed, "method": method},
-        "output_quantity": quantity, "exposure_s": 0.004,
-    })
+def _capture(
+    scene,
+    sampler="jittered",
+    spp=16,
+    rows=48,
+    columns=48,
+    pitch=5e-6,
+    quantity="filtered_radiance",
+    seed=0,
+    method="monte_carlo",
+    **sensor,
+):
+    return engine.capture(
+        {
+            "scene": scene,
+            "sensor": {"kind": "ccd", "rows": rows, "columns": columns, "pitch_m": pitch, **sensor},
+            "sampling": {"sampler": sampler, "samples_per_pixel": spp, "seed": seed, "method": method},
+            "output_quantity": quantity,
+            "exposure_s": 0.004,
+        }
+    )
 
 
 @pytest.mark.parametrize("sampler", SAMPLER_NAMES)
@@ -55,8 +68,14 @@ def test_uniform_electrons_equal_the_photon_count_times_qe():
 @pytest.mark.parametrize("sampler", SAMPLER_NAMES)
 def test_checkerboard_aligned_to_pixels_is_exact(sampler):
     pitch = 5e-6
-    r = _capture({"kind": "checkerboard", "square_m": pitch, "low": 0.25, "high": 4.0}, sampler=sampler,
-                 spp=16, rows=6, columns=8, pitch=pitch)
+    r = _capture(
+        {"kind": "checkerboard", "square_m": pitch, "low": 0.25, "high": 4.0},
+        sampler=sampler,
+        spp=16,
+        rows=6,
+        columns=8,
+        pitch=pitch,
+    )
     rows, cols = np.indices((6, 8))
     # columns 0..7 have x from -4p..4p; the square with lower-left corner at the origin is bright
     ix = cols - 4
@@ -73,8 +92,15 @@ def _zone_reference(k, rows, cols, pitch):
 @pytest.mark.parametrize("sampler", RANDOMISED)
 def test_zone_plate_within_reported_error_and_calibrated(sampler):
     k, rows, cols, pitch, spp = 3e9, 48, 48, 5e-6, 32
-    r = _capture({"kind": "zone_plate", "k": k, "amplitude": 1.0, "offset": 0.0}, sampler=sampler, spp=spp,
-                 rows=rows, columns=cols, pitch=pitch, seed=3)
+    r = _capture(
+        {"kind": "zone_plate", "k": k, "amplitude": 1.0, "offset": 0.0},
+        sampler=sampler,
+        spp=spp,
+        rows=rows,
+        columns=cols,
+        pitch=pitch,
+        seed=3,
+    )
     exact = _zone_reference(k, rows, cols, pitch)
     err = r.mean - exact
     se = r.std_error
@@ -89,14 +115,26 @@ def test_zone_plate_within_reported_error_and_calibrated(sampler):
     promised = 2 * stats.t.cdf(2.0, df) - 1
     assert np.mean(z < 2) == pytest.approx(promised, abs=0.05)
     # the reported rmse matches the true rmse
-    assert r.estimated_rmse == pytest.approx(np.sqrt(np.mean(err ** 2)), rel=0.2)
+    assert r.estimated_rmse == pytest.approx(np.sqrt(np.mean(err**2)), rel=0.2)
 
 
 def test_grid_sampler_converges_to_the_box_integral_without_aliasing():
     k, rows, cols, pitch = 3e8, 24, 24, 5e-6
     exact = _zone_reference(k, rows, cols, pitch)
-    errs = [np.sqrt(np.mean((_capture({"kind": "zone_plate", "k": k}, sampler="grid", spp=n, rows=rows, columns=cols,
-                                      pitch=pitch).mean - exact) ** 2)) for n in (4, 16, 64)]
+    errs = [
+        np.sqrt(
+            np.mean(
+                (
+                    _capture(
+                        {"kind": "zone_plate", "k": k}, sampler="grid", spp=n, rows=rows, columns=cols, pitch=pitch
+                    ).mean
+                    - exact
+                )
+                ** 2
+            )
+        )
+        for n in (4, 16, 64)
+    ]
     assert errs[0] > errs[1] > errs[2]
     assert errs[2] < 2e-3
 
@@ -105,8 +143,24 @@ def _rmse_slope(sampler, ns, k=3e8, rows=32, cols=32, pitch=5e-6, trials=3):
     exact = _zone_reference(k, rows, cols, pitch)
     rms = []
     for n in ns:
-        e2 = [np.mean((_capture({"kind": "zone_plate", "k": k}, sampler=sampler, spp=n, rows=rows, columns=cols,
-                                pitch=pitch, seed=s).mean - exact) ** 2) for s in range(trials)]
+        e2 = [
+            np.mean(
+                (
+                    _capture(
+                        {"kind": "zone_plate", "k": k},
+                        sampler=sampler,
+                        spp=n,
+                        rows=rows,
+                        columns=cols,
+                        pitch=pitch,
+                        seed=s,
+                    ).mean
+                    - exact
+                )
+                ** 2
+            )
+            for s in range(trials)
+        ]
         rms.append(np.sqrt(np.mean(e2)))
     return np.polyfit(np.log(ns), np.log(rms), 1)[0]
 
@@ -139,9 +193,13 @@ def test_same_seed_same_bytes_different_seed_differs():
 
 
 def test_exact_method_equals_closed_form_and_has_no_samples():
-    r = engine.capture({"scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0},
-                        "sensor": {"kind": "ccd", "rows": 16, "columns": 16},
-                        "sampling": {"method": "exact"}})
+    r = engine.capture(
+        {
+            "scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0},
+            "sensor": {"kind": "ccd", "rows": 16, "columns": 16},
+            "sampling": {"method": "exact"},
+        }
+    )
     np.testing.assert_allclose(r.mean, _zone_reference(3e9, 16, 16, 5e-6), rtol=1e-9, atol=1e-12)
     assert r.plan["sampled_dimensions"] == [] and r.plan["samples_per_pixel"] == 0
     assert r.plan["dimensions"]["area"]["status"] == "exact"
@@ -151,8 +209,15 @@ def test_exact_method_equals_closed_form_and_has_no_samples():
 def test_single_photosite_and_fill_factor_shrink_the_aperture():
     # fill factor 0.25 → active side p/2: an edge at x = p/4 right of the centre splits it in half
     p = 8e-6
-    r = _capture({"kind": "slanted_edge", "angle_deg": 0.0, "contrast": 1.0, "mean_radiance": 1.0,
-                  "center_m": [0.0, 0.0]}, rows=1, columns=1, pitch=p, fill_factor=0.25, sampler="grid", spp=64)
+    r = _capture(
+        {"kind": "slanted_edge", "angle_deg": 0.0, "contrast": 1.0, "mean_radiance": 1.0, "center_m": [0.0, 0.0]},
+        rows=1,
+        columns=1,
+        pitch=p,
+        fill_factor=0.25,
+        sampler="grid",
+        spp=64,
+    )
     assert r.mean.shape == (1, 1)
     assert r.mean[0, 0] == pytest.approx(1.0)  # half of 2.0
 
@@ -160,7 +225,12 @@ def test_single_photosite_and_fill_factor_shrink_the_aperture():
 def test_memory_is_bounded_by_tiles():
     # a large sensor with a tiny tile budget runs and matches the exact answer: tiles do not change results
     limits = Limits(tile_samples=4096)
-    r = engine.capture({"scene": {"kind": "uniform", "radiance": 1.5},
-                        "sensor": {"kind": "ccd", "rows": 300, "columns": 301},
-                        "sampling": {"samples_per_pixel": 4}}, limits)
+    r = engine.capture(
+        {
+            "scene": {"kind": "uniform", "radiance": 1.5},
+            "sensor": {"kind": "ccd", "rows": 300, "columns": 301},
+            "sampling": {"samples_per_pixel": 4},
+        },
+        limits,
+    )
     np.testing.assert_array_equal(r.mean, 1.5)

@@ -20,9 +20,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service import capture
-from service.scenes3d import mitsuba_scene as ms
-from service.engine.limits import Limits
 from service.app.requests import CameraSpec, MitsubaScene
+from service.engine.limits import Limits
+from service.scenes3d import mitsuba_scene as ms
 
 ROOT = Path(__file__).resolve().parent.parent
 SCALAR = ms.renderer().variant == ms.SCALAR_VARIANT
@@ -45,8 +45,12 @@ def pinhole_for(n: int, fov_deg: float) -> dict:
 
 
 def request(scene, n, optics, spp=16, pitch=PITCH, **kw):
-    body = {"scene": scene, "sensor": {"kind": "ccd", "rows": n, "columns": n, "pitch_m": pitch},
-            "optics": optics, "sampling": {"samples_per_pixel": spp, "seed": 7, **kw.pop("sampling", {})}}
+    body = {
+        "scene": scene,
+        "sensor": {"kind": "ccd", "rows": n, "columns": n, "pitch_m": pitch},
+        "optics": optics,
+        "sampling": {"samples_per_pixel": spp, "seed": 7, **kw.pop("sampling", {})},
+    }
     body.update(kw)
     return body
 
@@ -70,13 +74,12 @@ def test_cornell_box_agrees_with_mitsubas_own_perspective_render():
     n, spp, mspp = (8, 128, 512) if SCALAR else (16, 256, 1024)
     fov = 40.0
     optics = pinhole_for(n, fov)
-    r = capture(request({"kind": "mitsuba", "builtin": "cornell_box"}, n, optics, spp,
-                        sampling={"replicates": 16}))
+    r = capture(request({"kind": "mitsuba", "builtin": "cornell_box"}, n, optics, spp, sampling={"replicates": 16}))
     assert r.plan["renderer"]["variant"] == ms.renderer().variant
 
     mi = ms._mi()
-    from service.app.build import build_ccd
     from sensor_models.spec import CCDSensor
+    from service.app.build import build_ccd
 
     q = build_ccd(CCDSensor.model_validate({"kind": "ccd"})).quantum_efficiency_curves()[0]
     wl = np.linspace(q.support_nm[0] + 1e-6, q.support_nm[1] - 1e-6, 301)
@@ -85,14 +88,23 @@ def test_cornell_box_agrees_with_mitsubas_own_perspective_render():
     checked = ms.check_description(ms.BUILTINS["cornell_box"].make(), "x")
     d = ms._to_mitsuba(mi, checked.desc, {})
     sub = 4  # Mitsuba renders 4 × 4 sub-pixels per photosite, each weighted by its own mean cos⁴θ
-    d["sensor"] = {"type": "perspective", "fov": fov, "fov_axis": "x",
-                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 3.9], target=[0, 0, 0], up=[0, 1, 0]),
-                   "film": {"type": "specfilm", "width": n * sub, "height": n * sub, "rfilter": {"type": "box"},
-                            "q": {"type": "spectrum", "value": list(zip(wl.tolist(), band.tolist()))}},
-                   "sampler": {"type": "independent"}}
+    d["sensor"] = {
+        "type": "perspective",
+        "fov": fov,
+        "fov_axis": "x",
+        "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 3.9], target=[0, 0, 0], up=[0, 1, 0]),
+        "film": {
+            "type": "specfilm",
+            "width": n * sub,
+            "height": n * sub,
+            "rfilter": {"type": "box"},
+            "q": {"type": "spectrum", "value": list(zip(wl.tolist(), band.tolist()))},
+        },
+        "sampler": {"type": "independent"},
+    }
     with ms.MI_LOCK:
         scene = mi.load_dict(d)
-        imgs = np.array([np.array(mi.render(scene, spp=mspp // sub ** 2, seed=s))[..., 0] for s in range(4)])
+        imgs = np.array([np.array(mi.render(scene, spp=mspp // sub**2, seed=s))[..., 0] for s in range(4)])
     c4 = pixel_cos4(n * sub, optics["focal_length_m"], pitch=PITCH / sub)
     imgs = (imgs * c4).reshape(4, n, sub, n, sub).mean(axis=(2, 4))
     ref, ref_se = imgs.mean(0), imgs.std(0, ddof=1) / 2
@@ -143,10 +155,17 @@ def test_flat_emitter_returns_its_spectral_table_exactly():
     """An area emitter with a tabulated spectral radiance returns the table, linearly interpolated, at each of
     the 4 wavelengths of every ray; a capture of it is ∫L·Q·λ dλ / ∫Q·λ dλ."""
     table = [[400.0, 1.0], [480.0, 2.5], [550.0, 0.5], [620.0, 3.0], [700.0, 1.5]]
-    scene = {"kind": "mitsuba", "scene_dict": {
-        "type": "scene",
-        "wall": {"type": "rectangle", "to_world": {"type": "transform", "ops": [{"scale": 10.0}]},
-                 "emitter": {"type": "area", "radiance": {"type": "spectrum", "value": table}}}}}
+    scene = {
+        "kind": "mitsuba",
+        "scene_dict": {
+            "type": "scene",
+            "wall": {
+                "type": "rectangle",
+                "to_world": {"type": "transform", "ops": [{"scale": 10.0}]},
+                "emitter": {"type": "area", "radiance": {"type": "spectrum", "value": table}},
+            },
+        },
+    }
     cam = {"origin": [0.0, 0.0, 1.0], "target": [0.0, 0.0, 0.0]}
     rs = ms.build_ray_scene(MitsubaScene.model_validate(scene), CameraSpec.model_validate(cam))
     rng = np.random.default_rng(3)
@@ -162,8 +181,16 @@ def test_flat_emitter_returns_its_spectral_table_exactly():
 
     q = Spectrum(np.array([400.0, 700.0]), np.array([0.6, 0.6]))
     exact = integrate_product(q, Spectrum(w, v), photon=True) / integrate_product(q, photon=True)
-    r = capture(request(scene, 4, {"kind": "pinhole", "focal_length_m": 1.0, "f_number": 8}, 64, camera=cam,
-                        sampling={"replicates": 16}))
+    r = capture(
+        request(
+            scene,
+            4,
+            {"kind": "pinhole", "focal_length_m": 1.0, "f_number": 8},
+            64,
+            camera=cam,
+            sampling={"replicates": 16},
+        )
+    )
     assert np.all(np.abs(r.mean - exact) <= 4 * r.std_error)
     assert np.all(r.std_error < 0.02 * exact)
 
@@ -177,11 +204,20 @@ def test_textured_plane_matches_the_planar_checkerboard_through_pinhole_and_thin
     f = n * pitch / 2 / 0.4  # the sensor sees ±0.4 m of the ±0.5 m chart (blur circles stay on it)
     planar = {"kind": "checkerboard", "square_m": 0.125, "phase_m": [-0.5, -0.5], "low": 0.1, "high": 0.9}
     images = []
-    for optics in ({"kind": "pinhole", "focal_length_m": f, "f_number": 8, "scene_distance_m": 1.0},
-                   {"kind": "thin_lens", "focal_length_m": f, "f_number": 0.5, "focus_distance_m": 0.3,
-                    "scene_distance_m": 1.0}):
-        a = capture(request({"kind": "mitsuba", "builtin": "textured_plane"}, n, optics, 64, pitch=pitch,
-                            sampling={"replicates": 16}))
+    for optics in (
+        {"kind": "pinhole", "focal_length_m": f, "f_number": 8, "scene_distance_m": 1.0},
+        {"kind": "thin_lens", "focal_length_m": f, "f_number": 0.5, "focus_distance_m": 0.3, "scene_distance_m": 1.0},
+    ):
+        a = capture(
+            request(
+                {"kind": "mitsuba", "builtin": "textured_plane"},
+                n,
+                optics,
+                64,
+                pitch=pitch,
+                sampling={"replicates": 16},
+            )
+        )
         b = capture(request(planar, n, optics, 64, pitch=pitch, sampling={"replicates": 16}))
         z = (a.mean - b.mean) / (np.hypot(a.std_error, b.std_error) + 1e-9)
         assert np.mean(np.abs(z) < 3) >= 0.95 and np.mean(z * z) < 2.0, (optics["kind"], np.round(z, 1))
@@ -194,8 +230,13 @@ def test_textured_plane_matches_the_planar_checkerboard_through_pinhole_and_thin
 
 
 def test_no_emitter_warns_and_is_black(client):
-    body = request({"kind": "mitsuba", "scene_dict": {"type": "scene", "s": {"type": "sphere"}}}, 4,
-                   {"kind": "pinhole", "focal_length_m": 1e-4}, 4, camera={"origin": [0, 0, 3], "target": [0, 0, 0]})
+    body = request(
+        {"kind": "mitsuba", "scene_dict": {"type": "scene", "s": {"type": "sphere"}}},
+        4,
+        {"kind": "pinhole", "focal_length_m": 1e-4},
+        4,
+        camera={"origin": [0, 0, 3], "target": [0, 0, 0]},
+    )
     r = client.post("/v1/captures", json=body)
     assert r.status_code == 200
     j = r.json()
@@ -214,7 +255,9 @@ def test_same_bytes_under_any_tiling_threads_and_batch_padding(monkeypatch):
     b = capture(body, Limits(tile_samples=1 << 22, workers=1))
     assert np.array_equal(a.mean, b.mean) and np.array_equal(a.std_error, b.std_error)
     if not SCALAR:
-        assert a.plan["renderer"]["mitsuba_calls"] > b.plan["renderer"]["mitsuba_calls"] >= math.ceil(n * n * spp / 3000)
+        assert (
+            a.plan["renderer"]["mitsuba_calls"] > b.plan["renderer"]["mitsuba_calls"] >= math.ceil(n * n * spp / 3000)
+        )
 
 
 @pytest.mark.skipif(SCALAR, reason="the scalar fallback has no JIT kernels to cache")
@@ -261,13 +304,21 @@ def test_scene_cache_by_canonical_description_and_xml_converts_to_the_same_dict(
 
 def test_transforms_follow_mitsubas_conventions():
     mi = ms._mi()
-    got = ms.transform_matrix({"type": "transform", "ops": [{"scale": [0.23, 0.19, 0.19]},
-                                                           {"rotate": {"axis": [1, 0, 0], "angle": 90}},
-                                                           {"translate": [0.0, 0.99, 0.01]}]})
+    got = ms.transform_matrix(
+        {
+            "type": "transform",
+            "ops": [
+                {"scale": [0.23, 0.19, 0.19]},
+                {"rotate": {"axis": [1, 0, 0], "angle": 90}},
+                {"translate": [0.0, 0.99, 0.01]},
+            ],
+        }
+    )
     want = mi.ScalarTransform4f().translate([0.0, 0.99, 0.01]).rotate([1, 0, 0], 90).scale([0.23, 0.19, 0.19])
     np.testing.assert_allclose(got, np.array(want.matrix), atol=1e-6)
-    got = ms.transform_matrix({"type": "transform", "ops": [{"lookat": {"origin": [1, 2, 3], "target": [0, 0, 0],
-                                                                       "up": [0, 1, 0]}}]})
+    got = ms.transform_matrix(
+        {"type": "transform", "ops": [{"lookat": {"origin": [1, 2, 3], "target": [0, 0, 0], "up": [0, 1, 0]}}]}
+    )
     want = mi.ScalarTransform4f().look_at(origin=[1, 2, 3], target=[0, 0, 0], up=[0, 1, 0])
     np.testing.assert_allclose(got, np.array(want.matrix), atol=1e-6)
 
@@ -275,14 +326,22 @@ def test_transforms_follow_mitsubas_conventions():
 def test_scalar_fallback_without_llvm_agrees():
     """A child process where no libLLVM 19 can be found falls back to scalar_spectral, says so in the plan, and
     agrees with this process's capture within the Monte Carlo error."""
-    body = request({"kind": "mitsuba", "builtin": "cornell_box"}, 6, pinhole_for(6, 40.0), 32,
-                   sampling={"replicates": 8})
-    code = ("import json, sys; from service import capture; r = capture(json.loads(sys.argv[1])); "
-            "print(json.dumps({'m': r.mean.tolist(), 's': r.std_error.tolist(), 'r': r.plan['renderer']}))")
-    env = dict(os.environ, DRJIT_LIBLLVM_PATH="/nonexistent/libLLVM.so.19.1", SENSORIUM_MITSUBA_VARIANT="auto",
-               PYTHONPATH=str(ROOT))
-    p = subprocess.run([sys.executable, "-c", code, json.dumps(body)], capture_output=True, text=True, env=env,
-                       timeout=300, cwd=ROOT)
+    body = request(
+        {"kind": "mitsuba", "builtin": "cornell_box"}, 6, pinhole_for(6, 40.0), 32, sampling={"replicates": 8}
+    )
+    code = (
+        "import json, sys; from service import capture; r = capture(json.loads(sys.argv[1])); "
+        "print(json.dumps({'m': r.mean.tolist(), 's': r.std_error.tolist(), 'r': r.plan['renderer']}))"
+    )
+    env = dict(
+        os.environ,
+        DRJIT_LIBLLVM_PATH="/nonexistent/libLLVM.so.19.1",
+        SENSORIUM_MITSUBA_VARIANT="auto",
+        PYTHONPATH=str(ROOT),
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code, json.dumps(body)], capture_output=True, text=True, env=env, timeout=300, cwd=ROOT
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     child = json.loads(p.stdout.strip().splitlines()[-1])
     assert child["r"]["variant"] == "scalar_spectral" and child["r"]["variant_reason"].startswith("fallback")
@@ -302,9 +361,11 @@ def _dict(**objs):
     return {"kind": "mitsuba", "scene_dict": {"type": "scene", **objs}}
 
 
-BILLION_LAUGHS = ('<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol">'
-                  + "".join(f'<!ENTITY lol{i} "' + f"&lol{i - 1 if i > 1 else ''};" * 10 + '">' for i in range(1, 10))
-                  + ']><scene version="3.0.0"><string name="a" value="&lol9;"/></scene>')
+BILLION_LAUGHS = (
+    '<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol">'
+    + "".join(f'<!ENTITY lol{i} "' + f"&lol{i - 1 if i > 1 else ''};" * 10 + '">' for i in range(1, 10))
+    + ']><scene version="3.0.0"><string name="a" value="&lol9;"/></scene>'
+)
 
 
 def _nested(depth):
@@ -315,43 +376,121 @@ def _nested(depth):
 
 
 HOSTILE = [
-    ("traversal in a bitmap filename",
-     _dict(p={"type": "rectangle", "bsdf": {"type": "diffuse", "reflectance": {"type": "bitmap",
-                                                                              "filename": "../../etc/passwd"}}}),
-     422, "scene.scene_dict.p.bsdf.reflectance.filename", "not an allowed asset"),
-    ("absolute mesh path", _dict(m={"type": "obj", "filename": "/etc/hosts"}), 422, "scene.scene_dict.m.filename",
-     "not an allowed asset"),
-    ("emitter with a file-based spectrum",
-     _dict(l={"type": "sphere", "emitter": {"type": "area", "radiance": {"type": "spectrum",
-                                                                       "filename": "/usr/share/light.spd"}}}),
-     422, "scene.scene_dict.l.emitter.radiance.filename", "not an allowed asset"),
-    ("file URL", _dict(e={"type": "envmap", "filename": "file:///etc/passwd"}), 422, "scene.scene_dict.e.filename",
-     "not an allowed asset"),
-    ("path in another string", _dict(b={"type": "conductor", "material": "../../x"}), 422,
-     "scene.scene_dict.b.material", "looks like a path"),
+    (
+        "traversal in a bitmap filename",
+        _dict(
+            p={
+                "type": "rectangle",
+                "bsdf": {"type": "diffuse", "reflectance": {"type": "bitmap", "filename": "../../etc/passwd"}},
+            }
+        ),
+        422,
+        "scene.scene_dict.p.bsdf.reflectance.filename",
+        "not an allowed asset",
+    ),
+    (
+        "absolute mesh path",
+        _dict(m={"type": "obj", "filename": "/etc/hosts"}),
+        422,
+        "scene.scene_dict.m.filename",
+        "not an allowed asset",
+    ),
+    (
+        "emitter with a file-based spectrum",
+        _dict(
+            l={
+                "type": "sphere",
+                "emitter": {"type": "area", "radiance": {"type": "spectrum", "filename": "/usr/share/light.spd"}},
+            }
+        ),
+        422,
+        "scene.scene_dict.l.emitter.radiance.filename",
+        "not an allowed asset",
+    ),
+    (
+        "file URL",
+        _dict(e={"type": "envmap", "filename": "file:///etc/passwd"}),
+        422,
+        "scene.scene_dict.e.filename",
+        "not an allowed asset",
+    ),
+    (
+        "path in another string",
+        _dict(b={"type": "conductor", "material": "../../x"}),
+        422,
+        "scene.scene_dict.b.material",
+        "looks like a path",
+    ),
     ("unknown plugin", _dict(x={"type": "python_exec"}), 422, "scene.scene_dict.x.type", "unknown or disallowed"),
-    ("film outside a sensor (writes images)", _dict(x={"type": "hdrfilm"}), 422, "scene.scene_dict.x.type",
-     "only accepted inside a sensor"),
+    (
+        "film outside a sensor (writes images)",
+        _dict(x={"type": "hdrfilm"}),
+        422,
+        "scene.scene_dict.x.type",
+        "only accepted inside a sensor",
+    ),
     ("unbounded paths", _dict(i={"type": "path", "max_depth": -1}), 422, "scene.scene_dict.i.max_depth", "1..64"),
-    ("singular transform", _dict(s={"type": "sphere", "to_world": {"type": "transform", "ops": [{"scale": 0}]}}),
-     422, "scene.scene_dict.s.to_world", "not invertible"),
-    ("XML include", {"kind": "mitsuba", "xml": '<scene version="3.0.0"><include filename="/etc/x.xml"/></scene>'},
-     422, "scene.xml.include", "refused"),
+    (
+        "singular transform",
+        _dict(s={"type": "sphere", "to_world": {"type": "transform", "ops": [{"scale": 0}]}}),
+        422,
+        "scene.scene_dict.s.to_world",
+        "not invertible",
+    ),
+    (
+        "XML include",
+        {"kind": "mitsuba", "xml": '<scene version="3.0.0"><include filename="/etc/x.xml"/></scene>'},
+        422,
+        "scene.xml.include",
+        "refused",
+    ),
     ("XML billion laughs", {"kind": "mitsuba", "xml": BILLION_LAUGHS}, 422, "scene.xml", "DOCTYPE"),
-    ("XML external entity", {"kind": "mitsuba", "xml": '<?xml version="1.0"?><!DOCTYPE s [<!ENTITY x SYSTEM '
-                                                        '"file:///etc/passwd">]><scene>&x;</scene>'},
-     422, "scene.xml", "DOCTYPE"),
-    ("XML undeclared entity", {"kind": "mitsuba", "xml": '<scene><string name="a" value="&x;"/></scene>'}, 422,
-     "scene.xml", "undefined entity"),
-    ("XML deep nesting", {"kind": "mitsuba", "xml": "<scene>" + '<bsdf type="twosided">' * 50 + "</bsdf>" * 50
-                          + "</scene>"}, 413, "scene.xml", "deeper"),
+    (
+        "XML external entity",
+        {
+            "kind": "mitsuba",
+            "xml": '<?xml version="1.0"?><!DOCTYPE s [<!ENTITY x SYSTEM "file:///etc/passwd">]><scene>&x;</scene>',
+        },
+        422,
+        "scene.xml",
+        "DOCTYPE",
+    ),
+    (
+        "XML undeclared entity",
+        {"kind": "mitsuba", "xml": '<scene><string name="a" value="&x;"/></scene>'},
+        422,
+        "scene.xml",
+        "undefined entity",
+    ),
+    (
+        "XML deep nesting",
+        {"kind": "mitsuba", "xml": "<scene>" + '<bsdf type="twosided">' * 50 + "</bsdf>" * 50 + "</scene>"},
+        413,
+        "scene.xml",
+        "deeper",
+    ),
     ("deep nesting", _nested(40), 413, "scene.scene_dict.s.bsdf", "deeper than 16"),
-    ("too many objects", _dict(**{f"s{i}": {"type": "sphere", "center": [i, 0, 0]} for i in range(11000)}), 413,
-     "scene.scene_dict.s", "more than 20000"),
-    ("Mitsuba refuses a property", _dict(x={"type": "sphere", "colour": 3}), 422, "scene.scene_dict.x",
-     "unreferenced property"),
-    ("two sources", {"kind": "mitsuba", "builtin": "cornell_box", "xml": "<scene/>"}, 422, "scene",
-     "exactly one of builtin"),
+    (
+        "too many objects",
+        _dict(**{f"s{i}": {"type": "sphere", "center": [i, 0, 0]} for i in range(11000)}),
+        413,
+        "scene.scene_dict.s",
+        "more than 20000",
+    ),
+    (
+        "Mitsuba refuses a property",
+        _dict(x={"type": "sphere", "colour": 3}),
+        422,
+        "scene.scene_dict.x",
+        "unreferenced property",
+    ),
+    (
+        "two sources",
+        {"kind": "mitsuba", "builtin": "cornell_box", "xml": "<scene/>"},
+        422,
+        "scene",
+        "exactly one of builtin",
+    ),
 ]
 
 
@@ -370,12 +509,17 @@ def test_mitsuba_messages_do_not_show_host_paths(client):
     bad = client.post("/v1/assets?format=obj", content=b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
     assert bad.status_code == 201
     aid = bad.json()["id"]
-    r = client.post("/v1/captures", json=request(_dict(m={"type": "obj", "filename": aid}), 4,
-                                                 {"kind": "pinhole", "focal_length_m": 1e-4}, 4, camera=CAM))
+    r = client.post(
+        "/v1/captures",
+        json=request(
+            _dict(m={"type": "obj", "filename": aid}), 4, {"kind": "pinhole", "focal_length_m": 1e-4}, 4, camera=CAM
+        ),
+    )
     assert r.status_code == 422
     msg = r.json()["detail"][0]["message"]
     assert "invalid vertex" in msg and aid in msg
     from service.scenes3d import assets
+
     assert assets.asset_dir() not in msg and "/" not in msg.replace(aid, "")
 
 
@@ -385,8 +529,13 @@ def test_other_bad_requests(client):
         (request(scene, 4, None, 4), 422, "optics"),
         (request({"kind": "uniform"}, 4, None, 4, camera=CAM), 422, "camera"),
         (request(scene, 4, {"kind": "pinhole"}, 4, camera={"origin": [0, 0, 1], "target": [0, 0, 1]}), 422, "camera"),
-        (request(scene, 4, {"kind": "pinhole"}, 4, camera={"origin": [0, 0, 1], "target": [0, 0, 0],
-                                                            "up": [0, 0, 2]}), 422, "camera"),
+        (
+            request(
+                scene, 4, {"kind": "pinhole"}, 4, camera={"origin": [0, 0, 1], "target": [0, 0, 0], "up": [0, 0, 2]}
+            ),
+            422,
+            "camera",
+        ),
         (request(scene, 4, {"kind": "pinhole"}, 4, sampling={"method": "exact"}), 422, "sampling.method"),
         (request(_dict(s={"type": "sphere"}), 4, {"kind": "pinhole"}, 4), 422, "camera"),
         (request({"kind": "mitsuba", "builtin": "no_such"}, 4, {"kind": "pinhole"}, 4), 422, "scene.builtin"),
@@ -396,18 +545,29 @@ def test_other_bad_requests(client):
         r = client.post("/v1/captures", json=body)
         assert r.status_code == status, (body, r.text)
         assert r.json()["detail"][0]["field"].startswith(field), (field, r.json())
-    r = client.post("/v1/captures", content=json.dumps(request(_dict(s={"type": "sphere", "radius": 1}), 4,
-                                                               {"kind": "pinhole"}, 4, camera=CAM)).replace(
-        '"radius": 1', '"radius": NaN'), headers={"content-type": "application/json"})
+    r = client.post(
+        "/v1/captures",
+        content=json.dumps(
+            request(_dict(s={"type": "sphere", "radius": 1}), 4, {"kind": "pinhole"}, 4, camera=CAM)
+        ).replace('"radius": 1', '"radius": NaN'),
+        headers={"content-type": "application/json"},
+    )
     assert r.status_code == 422 and r.json()["detail"][0]["field"] == "scene.scene_dict.s.radius"
 
 
 def test_scene_sensor_gives_the_pose_and_its_film_is_never_allocated():
     """A description's own sensor sets the default camera; its (huge) film is dropped before loading."""
-    scene = _dict(cam={"type": "perspective", "film": {"type": "hdrfilm", "width": 10 ** 6, "height": 10 ** 6},
-                       "to_world": {"type": "transform", "ops": [{"lookat": {"origin": [0, 0, 3], "target": [0, 0, 0],
-                                                                            "up": [0, 1, 0]}}]}},
-                  sky={"type": "constant", "radiance": {"type": "uniform", "value": 2.0}})
+    scene = _dict(
+        cam={
+            "type": "perspective",
+            "film": {"type": "hdrfilm", "width": 10**6, "height": 10**6},
+            "to_world": {
+                "type": "transform",
+                "ops": [{"lookat": {"origin": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0]}}],
+            },
+        },
+        sky={"type": "constant", "radiance": {"type": "uniform", "value": 2.0}},
+    )
     r = capture(request(scene, 4, {"kind": "pinhole", "focal_length_m": 1.0}, 4))
     cam = r.plan["renderer"]["camera"]
     assert cam["source"] == "scene sensor" and np.allclose(cam["origin"], [0, 0, 3])
@@ -443,11 +603,12 @@ def test_asset_upload_checks_and_use(client, monkeypatch):
     info = r.json()
     assert info["format"] == "png" and info["details"] == {"width": 8, "height": 8}
     assert client.get(f"/v1/assets/{info['id']}").json()["bytes"] == len(buf.getvalue())
-    bad = [(client.post("/v1/assets?format=png", content=b"GIF89a...."), 422, "body"),
-           (client.post("/v1/assets", content=b"just text"), 422, "format"),
-           (client.post("/v1/assets?format=spd", content=b"400 1\n390 2\n"), 422, "body"),
-           (client.post("/v1/assets?format=obj", content=b"v 0 0 0\nmtllib ../../etc/x\ncall os.system\n"), 422,
-            "body")]
+    bad = [
+        (client.post("/v1/assets?format=png", content=b"GIF89a...."), 422, "body"),
+        (client.post("/v1/assets", content=b"just text"), 422, "format"),
+        (client.post("/v1/assets?format=spd", content=b"400 1\n390 2\n"), 422, "body"),
+        (client.post("/v1/assets?format=obj", content=b"v 0 0 0\nmtllib ../../etc/x\ncall os.system\n"), 422, "body"),
+    ]
     for resp, status, field in bad:
         assert resp.status_code == status and resp.json()["detail"][0]["field"] == field, resp.text
     monkeypatch.setenv("SENSORIUM_MAX_ASSET_BYTES", "1000")
@@ -455,17 +616,24 @@ def test_asset_upload_checks_and_use(client, monkeypatch):
     monkeypatch.delenv("SENSORIUM_MAX_ASSET_BYTES")
     assert big.status_code == 413 and big.json()["detail"][0]["field"] == "body"
     # the uploaded picture as an emitting texture: left half black, right half bright
-    scene = _dict(p={"type": "rectangle", "emitter": {"type": "area", "radiance": {"type": "bitmap",
-                                                                                  "filename": info["id"]}}})
-    r = client.post("/v1/captures", json=request(scene, 4, {"kind": "pinhole", "focal_length_m": 4 * PITCH / 2 / 0.2},
-                                                 4, camera=CAM))
+    scene = _dict(
+        p={"type": "rectangle", "emitter": {"type": "area", "radiance": {"type": "bitmap", "filename": info["id"]}}}
+    )
+    r = client.post(
+        "/v1/captures",
+        json=request(scene, 4, {"kind": "pinhole", "focal_length_m": 4 * PITCH / 2 / 0.2}, 4, camera=CAM),
+    )
     assert r.status_code == 200, r.text
     m = np.array(r.json()["mean"])
     assert np.all(m[:, 0] < 1e-6) and m[:, 3].min() > 0.5  # texels left of u = 0.4375 are black (bilinear)
-    missing = client.post("/v1/captures", json=request(_dict(m={"type": "obj", "filename": "asset:" + "0" * 64}), 4,
-                                                       {"kind": "pinhole"}, 4, camera=CAM))
+    missing = client.post(
+        "/v1/captures",
+        json=request(_dict(m={"type": "obj", "filename": "asset:" + "0" * 64}), 4, {"kind": "pinhole"}, 4, camera=CAM),
+    )
     assert missing.status_code == 422 and "no uploaded asset" in missing.json()["detail"][0]["message"]
-    wrong = client.post("/v1/captures", json=request(_dict(m={"type": "obj", "filename": info["id"]}), 4,
-                                                     {"kind": "pinhole"}, 4, camera=CAM))
+    wrong = client.post(
+        "/v1/captures",
+        json=request(_dict(m={"type": "obj", "filename": info["id"]}), 4, {"kind": "pinhole"}, 4, camera=CAM),
+    )
     assert wrong.status_code == 422 and wrong.json()["detail"][0]["field"] == "scene.scene_dict.m.filename"
     assert "png asset" in wrong.json()["detail"][0]["message"]

@@ -60,11 +60,11 @@ def test_density_close_to_the_jamming_limit():
     # maximal Poisson-disk sets pack disks of radius r/2 to θ ≈ 0.55 (RSA jamming 0.547), about
     # 0.6 of the hexagonal packing π/(2√3) = 0.907; Bridson's sets are sparser
     res = poisson_disk_points(radius=0.01, seed=1, method="parallel")
-    theta = res.count * math.pi * res.radius ** 2 / 4
+    theta = res.count * math.pi * res.radius**2 / 4
     assert theta == pytest.approx(RSA_JAMMING, abs=0.025)
     assert theta / (math.pi / (2 * math.sqrt(3))) == pytest.approx(0.61, abs=0.03)
     b = poisson_disk_points(radius=0.015, seed=1, method="bridson")
-    tb = b.count * math.pi * b.radius ** 2 / 4
+    tb = b.count * math.pi * b.radius**2 / 4
     assert 0.44 < tb < theta
 
 

@@ -4,11 +4,20 @@ import math
 
 import numpy as np
 import pytest
-from scipy.constants import c as C_LIGHT, h as H_PLANCK
+from scipy.constants import c as C_LIGHT
+from scipy.constants import h as H_PLANCK
 from scipy.spatial import cKDTree
 
-from sensor_models.retina import (EyePath, WestheimerPSF, cone_density_mm2, deg_to_mm, expected_cone_count,
-                                  generate_mosaic, hex_spacing_mm, mm_to_deg)
+from sensor_models.retina import (
+    EyePath,
+    WestheimerPSF,
+    cone_density_mm2,
+    deg_to_mm,
+    expected_cone_count,
+    generate_mosaic,
+    hex_spacing_mm,
+    mm_to_deg,
+)
 from service import app as engine
 from service.engine.scenes import Grating
 
@@ -81,10 +90,19 @@ def test_uniform_field_excitation_equals_the_photon_count():
     from service.engine.spectra import cmfs
 
     L, T, pupil = 0.02, 0.05, 3e-3
-    r = engine.capture({"scene": {"kind": "uniform", "radiance": L},
-                        "sensor": {"kind": "retina", "field_deg": [0.2, 0.2], "eccentricity_dependent_spectra": False,
-                                   "integration_time_s": T, "pupil_diameter_m": pupil},
-                        "output_quantity": "isomerizations"})
+    r = engine.capture(
+        {
+            "scene": {"kind": "uniform", "radiance": L},
+            "sensor": {
+                "kind": "retina",
+                "field_deg": [0.2, 0.2],
+                "eccentricity_dependent_spectra": False,
+                "integration_time_s": T,
+                "pupil_diameter_m": pupil,
+            },
+            "output_quantity": "isomerizations",
+        }
+    )
     cones = r.cones
     # independent: Stockman–Sharpe 2° fundamentals → quantal, peak-normalised, × 0.667 (1 − 10^−OD)
     fund = cmfs("Stockman & Sharpe 2 Degree Cone Fundamentals")
@@ -95,7 +113,7 @@ def test_uniform_field_excitation_equals_the_photon_count():
     for t, od in ((0, 0.5), (1, 0.5), (2, 0.4)):
         w = fund[t].wavelengths_nm
         q = np.nan_to_num(fund[t].values) / w
-        q = q / q.max() * 0.667 * (1 - 10 ** -od)
+        q = q / q.max() * 0.667 * (1 - 10**-od)
         integral = np.trapezoid(q * w * 1e-9 / (H_PLANCK * C_LIGHT), w)
         sel = cones["type"] == t
         area = 2 * math.pi * (0.204 * cones["aperture_diameter_m"][sel]) ** 2
@@ -142,23 +160,34 @@ def test_westheimer_psf_radial_distribution():
     dx, dy = psf.offsets(u[0], u[1])
     r_arcmin = np.hypot(dx, dy) / psf.m_per_arcmin
     r = np.linspace(0, 30, 30001)
-    p = 2 * np.pi * r * (0.952 * np.exp(-2.59 * r ** 1.36) + 0.048 * np.exp(-2.43 * r ** 1.74))
+    p = 2 * np.pi * r * (0.952 * np.exp(-2.59 * r**1.36) + 0.048 * np.exp(-2.43 * r**1.74))
     cdf = np.cumsum(p) / p.sum()
     assert np.mean(r_arcmin < 1.0) == pytest.approx(np.interp(1.0, r, cdf), abs=0.005)
 
 
 def test_eye_movements_and_psf_run_through_the_capture():
-    r = engine.capture({"scene": {"kind": "grating", "frequency_cycles_per_m": 300.0, "offset": 1.0, "amplitude": 0.5},
-                        "sensor": {"kind": "retina", "field_deg": [0.2, 0.2], "drift_diffusion_arcmin2_s": 20.0,
-                                   "eye_psf": "westheimer"},
-                        "sampling": {"samples_per_pixel": 8}, "output_quantity": "noisy_isomerizations"})
+    r = engine.capture(
+        {
+            "scene": {"kind": "grating", "frequency_cycles_per_m": 300.0, "offset": 1.0, "amplitude": 0.5},
+            "sensor": {
+                "kind": "retina",
+                "field_deg": [0.2, 0.2],
+                "drift_diffusion_arcmin2_s": 20.0,
+                "eye_psf": "westheimer",
+            },
+            "sampling": {"samples_per_pixel": 8},
+            "output_quantity": "noisy_isomerizations",
+        }
+    )
     assert r.plan["dimensions"]["time"]["status"] == "sampled"
     assert "Westheimer" in r.plan["dimensions"]["direction"]["reason"]
     assert np.all(r.mean >= 0) and np.all(r.mean == np.round(r.mean))
 
 
-@pytest.mark.parametrize("sensor,field", [({"center_ecc_deg": [39.0, 0.0], "field_deg": [4.0, 1.0]}, "sensor"),
-                                          ({"field_deg": [0.0, 1.0]}, "sensor")])
+@pytest.mark.parametrize(
+    "sensor,field",
+    [({"center_ecc_deg": [39.0, 0.0], "field_deg": [4.0, 1.0]}, "sensor"), ({"field_deg": [0.0, 1.0]}, "sensor")],
+)
 def test_bad_retina_requests_name_the_field(sensor, field):
     from fastapi.testclient import TestClient
 
@@ -171,12 +200,14 @@ def test_bad_retina_requests_name_the_field(sensor, field):
 
 
 def test_cone_count_limit_is_checked_before_generating():
-    from service.engine.limits import Limits
     from service.engine.errors import LimitError
+    from service.engine.limits import Limits
 
     with pytest.raises(LimitError) as exc:
-        engine.capture({"scene": {"kind": "uniform"}, "sensor": {"kind": "retina", "field_deg": [20.0, 20.0]}},
-                       Limits(max_cones=10000))
+        engine.capture(
+            {"scene": {"kind": "uniform"}, "sensor": {"kind": "retina", "field_deg": [20.0, 20.0]}},
+            Limits(max_cones=10000),
+        )
     assert exc.value.field == "sensor.field_deg"
 
 
@@ -185,8 +216,13 @@ def test_cone_table_in_json_and_exr():
 
     from service.app.codecs import encode
 
-    r = engine.capture({"scene": {"kind": "uniform", "radiance": 0.01},
-                        "sensor": {"kind": "retina", "field_deg": [0.1, 0.1]}, "output_quantity": "isomerizations"})
+    r = engine.capture(
+        {
+            "scene": {"kind": "uniform", "radiance": 0.01},
+            "sensor": {"kind": "retina", "field_deg": [0.1, 0.1]},
+            "output_quantity": "isomerizations",
+        }
+    )
     body = json.loads(encode(r, "json"))
     t = body["cones"]
     assert len(t["x_m"]) == len(t["excitation"]) == r.mean.size and set(t["type"]) <= {"L", "M", "S"}
@@ -204,7 +240,9 @@ def test_pigment_components_give_the_stated_product_and_macular_falloff():
     comp = PigmentComponents(tuple(ab), lens, mac, macular_falloff_deg=2.0)
     c0, c5 = comp.curves(0.0), comp.curves(5.0)
     i = np.argmin(np.abs(w - 460))
-    expect0 = 0.667 * (1 - 10 ** (-0.4 * ab[2].values[i] / ab[2].values.max())) * 10 ** -lens.values[i] * 10 ** -mac.values[i]
+    expect0 = (
+        0.667 * (1 - 10 ** (-0.4 * ab[2].values[i] / ab[2].values.max())) * 10 ** -lens.values[i] * 10 ** -mac.values[i]
+    )
     assert c0[2].values[i] == pytest.approx(expect0, rel=1e-12)
     assert c5[2].values[i] / c0[2].values[i] == pytest.approx(10 ** (mac.values[i] * (1 - math.exp(-2.5))), rel=1e-12)
     r = Retina(generate_mosaic((0, 0), (0.2, 0.2)), components=comp)
@@ -215,7 +253,7 @@ def test_mosaic_spectrum_is_a_ring_outside_the_fovea_and_spiky_on_a_perfect_latt
     from sensor_models.retina import mosaic_power_spectrum
 
     def spike_ratio(m):
-        spec, span = mosaic_power_spectrum(m, f_max=int(2.2 * m.count ** 0.5))
+        spec, span = mosaic_power_spectrum(m, f_max=int(2.2 * m.count**0.5))
         F = spec.f_max
         fx, fy = np.meshgrid(np.arange(-F, F + 1), np.arange(-F, F + 1))
         f = np.hypot(fx, fy)
@@ -241,7 +279,9 @@ def test_mosaic_endpoint_json_and_png():
     r = c.post("/v1/retina/mosaics", json={"field_deg": [0.3, 0.3], "center_ecc_deg": [2.0, 0.0]})
     assert r.status_code == 200
     body = r.json()
-    assert body["count"] == len(body["cones"]["x_m"]) and body["spectrum"]["radial_mean"][0] == pytest.approx(body["count"])
+    assert body["count"] == len(body["cones"]["x_m"]) and body["spectrum"]["radial_mean"][0] == pytest.approx(
+        body["count"]
+    )
     png = c.post("/v1/retina/mosaics?format=png", json={"field_deg": [0.3, 0.3]})
     assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
     bad = c.post("/v1/retina/mosaics", json={"field_deg": [0.3, 0.3], "center_ecc_deg": [45.0, 0.0]})
@@ -255,8 +295,10 @@ def test_degenerate_fields_are_refused_not_crashed(field):
     from api.app import create_app
 
     c = TestClient(create_app(), raise_server_exceptions=False)
-    for path, body in (("/v1/retina/mosaics", {"field_deg": field}),
-                       ("/v1/captures", {"scene": {"kind": "uniform"}, "sensor": {"kind": "retina", "field_deg": field}})):
+    for path, body in (
+        ("/v1/retina/mosaics", {"field_deg": field}),
+        ("/v1/captures", {"scene": {"kind": "uniform"}, "sensor": {"kind": "retina", "field_deg": field}}),
+    ):
         r = c.post(path, json=body)
         assert r.status_code == 422, (path, r.text)
         assert "field_deg" in r.text or r.json()["detail"][0]["field"].startswith("sensor")

@@ -67,14 +67,14 @@ def test_poisson_disk_pattern_has_toroidal_minimum_distance():
     p = periodic_poisson_disk(m, 3)
     d = np.abs(p[:, None, :] - p[None, :, :])
     d = np.minimum(d, 1 - d)
-    dist = np.sqrt((d ** 2).sum(-1)) + np.eye(m) * 10
+    dist = np.sqrt((d**2).sum(-1)) + np.eye(m) * 10
     r_hex = math.sqrt(2 / (math.sqrt(3) * m))
     assert dist.min() >= 0.5 * r_hex  # dart throwing keeps points apart
     shifted = make_sampler("poisson_disk").samples(0, 4, m, 2, 2, 3)
     q = shifted[0, 0]
     d = np.abs(q[:, None, :] - q[None, :, :])
     d = np.minimum(d, 1 - d)
-    assert (np.sqrt((d ** 2).sum(-1)) + np.eye(m) * 10).min() == pytest.approx(dist.min())
+    assert (np.sqrt((d**2).sum(-1)) + np.eye(m) * 10).min() == pytest.approx(dist.min())
 
 
 def test_unknown_sampler():

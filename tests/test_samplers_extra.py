@@ -2,13 +2,18 @@
 
 import numpy as np
 import pytest
+from exact import fresnel_box_mean_sin, pixel_boxes
 from scipy import stats
 
-from exact import fresnel_box_mean_sin, pixel_boxes
 from service.engine.integrator import integrate
 from service.engine.photosites import BoxAperture, GridPhotosites
-from service.engine.samplers import (grid_factors, laine_karras_permutation, make_sampler, nested_uniform_scramble,
-                              reverse_bits32)
+from service.engine.samplers import (
+    grid_factors,
+    laine_karras_permutation,
+    make_sampler,
+    nested_uniform_scramble,
+    reverse_bits32,
+)
 from service.engine.scenes import ZonePlate
 
 
@@ -36,12 +41,14 @@ def test_hash_scramble_is_a_nested_permutation():
     x = rng.integers(0, 2**32, size=5000, dtype=np.uint32)
     j = rng.integers(0, 32, size=5000)
     flip = (np.uint64(1) << (31 - j).astype(np.uint64)).astype(np.uint32)
-    low = rng.integers(0, 2**32, size=5000, dtype=np.uint64) & ((np.uint64(1) << (31 - j).astype(np.uint64)) - np.uint64(1))
+    low = rng.integers(0, 2**32, size=5000, dtype=np.uint64) & (
+        (np.uint64(1) << (31 - j).astype(np.uint64)) - np.uint64(1)
+    )
     y = (x ^ flip) ^ low.astype(np.uint32)
     sx, sy = nested_uniform_scramble(x, seed), nested_uniform_scramble(y, seed)
     np.testing.assert_array_equal(_common_prefix(sx, sy), _common_prefix(x, y))
     # a bijection on 16-bit prefixes
-    v = (np.arange(2**16, dtype=np.uint32) << np.uint32(16))
+    v = np.arange(2**16, dtype=np.uint32) << np.uint32(16)
     assert np.unique(nested_uniform_scramble(v, seed) >> np.uint32(16)).size == 2**16
     # and each output bit is a fair coin over seeds
     seeds = rng.integers(0, 2**32, size=4000, dtype=np.uint32)
@@ -135,7 +142,9 @@ def test_owen_sobol_converges_faster_than_one_over_n_on_a_smooth_integrand():
     ns = [16, 64, 256]
     rms = []
     for spp in ns:
-        e2 = [np.mean((integrate(ZonePlate(k=k), sites, make_sampler("owen_sobol"), spp, 4, s).mean - exact) ** 2)
-              for s in range(3)]
+        e2 = [
+            np.mean((integrate(ZonePlate(k=k), sites, make_sampler("owen_sobol"), spp, 4, s).mean - exact) ** 2)
+            for s in range(3)
+        ]
         rms.append(np.sqrt(np.mean(e2)))
     assert np.polyfit(np.log(ns), np.log(rms), 1)[0] < -1.1

@@ -80,8 +80,9 @@ def _clip_area(poly, nx, ny, d):
     return 0.5 * abs(np.dot(xs, np.roll(ys, -1)) - np.dot(ys, np.roll(xs, -1)))
 
 
-@pytest.mark.parametrize("angle", [0.0, 1e-12, 1e-6, 5.0, 30.0, 44.999, 45.0, 60.0, 89.9, 90.0, 135.0, 180.0,
-                                   -5.0, -90.0, 270.0])
+@pytest.mark.parametrize(
+    "angle", [0.0, 1e-12, 1e-6, 5.0, 30.0, 44.999, 45.0, 60.0, 89.9, 90.0, 135.0, 180.0, -5.0, -90.0, 270.0]
+)
 def test_slanted_edge_exact_coverage(angle):
     rng = np.random.default_rng(abs(int(angle * 1000)) + 1)
     edge = SlantedEdge(angle_deg=angle, contrast=0.6, mean_radiance=2.0, center_m=(0.05, -0.02))

@@ -1,7 +1,6 @@
 """Helpers for tests that need an exact reference for a capture (not imported by the engine)."""
 
 import numpy as np
-
 from exact import fresnel_box_mean_sin, pixel_boxes
 
 

@@ -20,8 +20,9 @@ _CONTROL = {"points": int, "frequencies": int, "f_max": float}
 @router.get("/filters", response_model=FilterList, summary="All reconstruction filters")
 def list_filters() -> FilterList:
     """Every filter name with its default parameters (lengths in samples) and the accepted parameter ranges."""
-    return FilterList(filters=analysis.filter_defaults(),
-                      parameter_ranges={k: list(v) for k, v in analysis.PARAM_RANGES.items()})
+    return FilterList(
+        filters=analysis.filter_defaults(), parameter_ranges={k: list(v) for k, v in analysis.PARAM_RANGES.items()}
+    )
 
 
 @router.get("/filters/{name}", response_model=FilterDescription, responses=_ERRORS, summary="One filter")

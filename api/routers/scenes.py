@@ -4,28 +4,34 @@ from __future__ import annotations
 
 import json
 import time
-from typing import Literal, Optional
+from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
 
-from service.scenes3d import assets
 from service.engine.errors import LimitError
+from service.scenes3d import assets
 
 from ..schemas import ErrorResponse
 
 router = APIRouter(prefix="/v1")
 
-_ERRORS = {404: {"model": ErrorResponse, "description": "no such scene or asset"},
-           413: {"model": ErrorResponse, "description": "asset too large for the configured limits"},
-           422: {"model": ErrorResponse, "description": "invalid request; `field` names what is wrong"},
-           500: {"model": ErrorResponse, "description": "internal error (logged; no traceback)"}}
+_ERRORS = {
+    404: {"model": ErrorResponse, "description": "no such scene or asset"},
+    413: {"model": ErrorResponse, "description": "asset too large for the configured limits"},
+    422: {"model": ErrorResponse, "description": "invalid request; `field` names what is wrong"},
+    500: {"model": ErrorResponse, "description": "internal error (logged; no traceback)"},
+}
 
 
 def _json(obj, started: float, status: int = 200) -> Response:
     body = json.dumps(obj, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode("utf-8")
-    return Response(content=body, media_type="application/json", status_code=status,
-                    headers={"X-Sensorium-Timing-s": f"{time.perf_counter() - started:.6f}"})
+    return Response(
+        content=body,
+        media_type="application/json",
+        status_code=status,
+        headers={"X-Sensorium-Timing-s": f"{time.perf_counter() - started:.6f}"},
+    )
 
 
 def _scene_kinds() -> list[str]:
@@ -33,8 +39,11 @@ def _scene_kinds() -> list[str]:
 
     from service.app.requests import SceneSpec
 
-    return sorted(k for m in typing.get_args(typing.get_args(SceneSpec)[0])
-                  for k in typing.get_args(m.model_fields["kind"].annotation))
+    return sorted(
+        k
+        for m in typing.get_args(typing.get_args(SceneSpec)[0])
+        for k in typing.get_args(m.model_fields["kind"].annotation)
+    )
 
 
 @router.get("/scenes", responses=_ERRORS, summary="Scene kinds and the built-in 3-D scenes")
@@ -43,30 +52,45 @@ def list_scenes() -> Response:
     default camera, the field of view they are framed for, their scene dictionary), the plugin types a
     scene may use, the asset rules and size limits, and which Mitsuba variant serves them."""
     from service.scenes3d import mitsuba_scene as ms
+
     t0 = time.perf_counter()
     r = ms.renderer()
-    return _json({
-        "kinds": _scene_kinds(),
-        "mitsuba": {
-            "builtin": [ms.builtin_entry(n) for n in ms.BUILTINS],
-            "builtin_assets": {f"builtin:{n}": d for n, (_, d, _) in assets.BUILTIN_ASSETS.items()},
-            "plugins": {c: sorted(t) for c, t in ms.PLUGINS.items()},
-            "files": "a 'filename' must be \"asset:<id>\" (POST /v1/assets) or \"builtin:<name>\"; any other "
-                     "file name, path, URL or <include> is refused",
-            "limits": {"depth": ms.MAX_DEPTH, "nodes": ms.MAX_NODES, "list_length": ms.MAX_LIST,
-                       "string_length": ms.MAX_STRING, "xml_bytes": ms.MAX_XML_BYTES, "max_depth": ms.MAX_PATH_DEPTH,
-                       "asset_bytes": assets.max_asset_bytes(),
-                       "scalar_fallback_rays": ms.scalar_max_rays()},
-            "renderer": {"variant": r.variant, "reason": r.reason, "version": r.version,
-                         "batch_rays": ms.batch_rays()},
+    return _json(
+        {
+            "kinds": _scene_kinds(),
+            "mitsuba": {
+                "builtin": [ms.builtin_entry(n) for n in ms.BUILTINS],
+                "builtin_assets": {f"builtin:{n}": d for n, (_, d, _) in assets.BUILTIN_ASSETS.items()},
+                "plugins": {c: sorted(t) for c, t in ms.PLUGINS.items()},
+                "files": 'a \'filename\' must be "asset:<id>" (POST /v1/assets) or "builtin:<name>"; any other '
+                "file name, path, URL or <include> is refused",
+                "limits": {
+                    "depth": ms.MAX_DEPTH,
+                    "nodes": ms.MAX_NODES,
+                    "list_length": ms.MAX_LIST,
+                    "string_length": ms.MAX_STRING,
+                    "xml_bytes": ms.MAX_XML_BYTES,
+                    "max_depth": ms.MAX_PATH_DEPTH,
+                    "asset_bytes": assets.max_asset_bytes(),
+                    "scalar_fallback_rays": ms.scalar_max_rays(),
+                },
+                "renderer": {
+                    "variant": r.variant,
+                    "reason": r.reason,
+                    "version": r.version,
+                    "batch_rays": ms.batch_rays(),
+                },
+            },
         },
-    }, t0)
+        t0,
+    )
 
 
 @router.get("/scenes/{name}", responses=_ERRORS, summary="One built-in 3-D scene")
 def get_scene(name: str) -> Response:
     """A built-in 3-D scene with its scene dictionary (copy it into `scene.scene_dict` to modify it)."""
     from service.scenes3d import mitsuba_scene as ms
+
     t0 = time.perf_counter()
     if name not in ms.BUILTINS:
         raise HTTPException(status_code=404, detail=f"no built-in scene {name!r}; known: {', '.join(ms.BUILTINS)}")
@@ -74,11 +98,15 @@ def get_scene(name: str) -> Response:
 
 
 @router.post("/assets", status_code=201, responses=_ERRORS, summary="Upload a file a 3-D scene may reference")
-async def upload_asset(request: Request,
-                       format: Optional[Literal["png", "jpeg", "exr", "obj", "ply", "spd"]] = Query(
-                           None, description="png, jpeg, exr (textures, environment maps), obj, ply (meshes), "
-                                             "spd (spectrum: 'wavelength_nm value' lines); binary formats are "
-                                             "recognised from their content")) -> Response:
+async def upload_asset(
+    request: Request,
+    format: Literal["png", "jpeg", "exr", "obj", "ply", "spd"] | None = Query(
+        None,
+        description="png, jpeg, exr (textures, environment maps), obj, ply (meshes), "
+        "spd (spectrum: 'wavelength_nm value' lines); binary formats are "
+        "recognised from their content",
+    ),
+) -> Response:
     """The raw request body is the file.  It is checked (format by content, size, image pixels, mesh
     elements) and stored under the service's asset directory by the SHA-256 of its content; the returned
     `id` ("asset:<sha256>") is what a scene's `filename` names."""
@@ -97,8 +125,13 @@ async def upload_asset(request: Request,
 @router.get("/assets", responses=_ERRORS, summary="The uploaded assets")
 def list_assets() -> Response:
     t0 = time.perf_counter()
-    return _json({"assets": [a.to_dict() for a in assets.list_assets()],
-                  "builtin": {f"builtin:{n}": d for n, (_, d, _) in assets.BUILTIN_ASSETS.items()}}, t0)
+    return _json(
+        {
+            "assets": [a.to_dict() for a in assets.list_assets()],
+            "builtin": {f"builtin:{n}": d for n, (_, d, _) in assets.BUILTIN_ASSETS.items()},
+        },
+        t0,
+    )
 
 
 @router.get("/assets/{asset_id}", responses=_ERRORS, summary="One uploaded asset's metadata")

@@ -28,8 +28,11 @@ def build_spectrum(spec) -> spectra.Spectrum:
     ``luminance_cd_m2`` scales it so that K_m ∫ L(λ) ȳ(λ) dλ equals it (K_m = 683 lm/W)."""
     field = "scene.spectrum"
     if spec.kind == "table":
-        cont = (spectra.Spectrum(spec.table.wavelengths_nm, spec.table.values) if spec.table is not None
-                else spectra.Spectrum(np.zeros(0), np.zeros(0)))
+        cont = (
+            spectra.Spectrum(spec.table.wavelengths_nm, spec.table.values)
+            if spec.table is not None
+            else spectra.Spectrum(np.zeros(0), np.zeros(0))
+        )
         lines = tuple((ln.wavelength_nm, ln.radiance_w_sr_m2) for ln in spec.lines)
         return spectra.Spectrum(cont.wavelengths_nm, cont.values, lines, name="table")
     if spec.kind == "blackbody":
@@ -77,8 +80,12 @@ def build_scene(spec, limits: Limits, camera=None) -> sc.Scene:
     elif spec.kind == "checkerboard":
         scene = sc.Checkerboard(square_m=spec.square_m, phase_m=tuple(spec.phase_m), low=spec.low, high=spec.high)
     elif spec.kind == "slanted_edge":
-        scene = sc.SlantedEdge(angle_deg=spec.angle_deg, contrast=spec.contrast,
-                               mean_radiance=spec.mean_radiance, center_m=tuple(spec.center_m))
+        scene = sc.SlantedEdge(
+            angle_deg=spec.angle_deg,
+            contrast=spec.contrast,
+            mean_radiance=spec.mean_radiance,
+            center_m=tuple(spec.center_m),
+        )
     elif spec.kind == "grating":
         scene = sc.Grating(spec.frequency_cycles_per_m, spec.angle_deg, spec.amplitude, spec.offset, spec.phase_rad)
     else:  # pragma: no cover - the schema forbids it

@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 
-from sensor_models.ccd import Electronics
 from service.app.build import build_ccd, build_optics, build_scene
 from service.app.integration import QUANTITY_UNITS, check_cost, check_radiance_sign, run_imaging
 from service.app.requests import CaptureRequest
@@ -32,7 +31,9 @@ __all__ = ["CCD_QUANTITIES", "capture"]
 CCD_QUANTITIES = ("filtered_radiance", "photons", "electrons", "collected_electrons", "dn")
 
 
-def capture(request, limits: Limits | None = None, output_format: str | None = None) -> CaptureResult | RetinaCaptureResult:
+def capture(
+    request, limits: Limits | None = None, output_format: str | None = None
+) -> CaptureResult | RetinaCaptureResult:
     """Simulate a capture.
 
     Parameters
@@ -57,13 +58,17 @@ def capture(request, limits: Limits | None = None, output_format: str | None = N
 
         check_request(req, n_sites)
     elif req.camera is not None:
-        raise InputError("camera", "camera is the pose in a 3-D scene (scene.kind \"mitsuba\"); a planar scene "
-                                   "is placed by the optics' scene_distance_m")
+        raise InputError(
+            "camera",
+            'camera is the pose in a 3-D scene (scene.kind "mitsuba"); a planar scene '
+            "is placed by the optics' scene_distance_m",
+        )
     scene = build_scene(req.scene, limits, camera=req.camera)
     quantity = req.output_quantity
     if quantity not in CCD_QUANTITIES:
-        raise InputError("output_quantity", f"{quantity!r} is not a CCD quantity; expected one of "
-                                            f"{', '.join(CCD_QUANTITIES)}")
+        raise InputError(
+            "output_quantity", f"{quantity!r} is not a CCD quantity; expected one of {', '.join(CCD_QUANTITIES)}"
+        )
     check_radiance_sign(scene, quantity)
     sh = req.shutter
     if sh.open_s + sh.close_s > req.exposure_s:
@@ -76,8 +81,17 @@ def capture(request, limits: Limits | None = None, output_format: str | None = N
         responses = band_indicators(responses)
     diffraction = bool(getattr(req.optics, "diffraction", False))
     t1 = time.perf_counter()
-    est, plan, t_int = run_imaging(scene, sites, optics, shutter, responses, req.sampling, limits,
-                                   diffraction=diffraction, contact=req.optics is None)
+    est, plan, t_int = run_imaging(
+        scene,
+        sites,
+        optics,
+        shutter,
+        responses,
+        req.sampling,
+        limits,
+        diffraction=diffraction,
+        contact=req.optics is None,
+    )
     if three_d:
         scene.annotate_plan(plan, responses)
     t2 = time.perf_counter()
@@ -85,8 +99,9 @@ def capture(request, limits: Limits | None = None, output_format: str | None = N
     mean = est.mean.reshape(shape)
     se = est.std_error.reshape(shape)
     if quantity != "filtered_radiance":
-        mean, se = _to_counts(responses, sensor.active_area_m2, sites, mean, se, optics.throughput_sr,
-                              shutter.effective_exposure_s)
+        mean, se = _to_counts(
+            responses, sensor.active_area_m2, sites, mean, se, optics.throughput_sr, shutter.effective_exposure_s
+        )
         if quantity in ("collected_electrons", "dn"):
             from sensor_models.ccd import Electronics
 
@@ -98,17 +113,25 @@ def capture(request, limits: Limits | None = None, output_format: str | None = N
                 se = se * sensor.conversion_gain_dn_per_e
             else:
                 mean = charge
-            plan["notes"].append("std_error is the Monte Carlo error of the expected value, not the sensor's "
-                                 "temporal noise")
+            plan["notes"].append(
+                "std_error is the Monte Carlo error of the expected value, not the sensor's temporal noise"
+            )
     t3 = time.perf_counter()
-    return CaptureResult(quantity=quantity, units=QUANTITY_UNITS[quantity], mean=mean, std_error=se,
-                  plan=plan, timing_s=t3 - t0, request=req.model_dump(mode="json"),
-                  timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0})
+    return CaptureResult(
+        quantity=quantity,
+        units=QUANTITY_UNITS[quantity],
+        mean=mean,
+        std_error=se,
+        plan=plan,
+        timing_s=t3 - t0,
+        request=req.model_dump(mode="json"),
+        timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0},
+    )
 
 
 def _to_counts(responses, area_m2, sites, mean, se, throughput_sr, effective_exposure_s):
     """Filtered radiance → expected photons or photoelectrons, class by class."""
     k = count_factors(responses, area_m2, throughput_sr, effective_exposure_s)[
-        sites.spectral_class(0, sites.count).reshape(mean.shape)]
+        sites.spectral_class(0, sites.count).reshape(mean.shape)
+    ]
     return mean * k, se * k
-

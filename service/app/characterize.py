@@ -15,7 +15,13 @@ import math
 import numpy as np
 
 from sensor_models.ccd import from_spec
-from sensor_models.characterization import EMVA_RELEASE, _default_wavelength, default_roi, frames_per_channel, measure_channel
+from sensor_models.characterization import (
+    EMVA_RELEASE,
+    _default_wavelength,
+    default_roi,
+    frames_per_channel,
+    measure_channel,
+)
 from sensor_models.spec import CharacterizationRequest
 from service.app.settings import get_settings
 from service.app.validation import validated
@@ -44,10 +50,13 @@ def characterize(request, limits: Limits | None = None) -> dict:
     limits = limits or get_settings()
     cost = rows * cols * frames_per_channel(request) * len(channels)
     if cost > limits.max_samples:
-        raise LimitError("roi_rows", f"{rows}×{cols} pixels × {frames_per_channel(request)} frames × "
-                                     f"{len(channels)} channels = {cost} pixel-frames exceed the limit of "
-                                     f"{limits.max_samples} (SENSORIUM_MAX_SAMPLES): shrink the ROI, the steps or "
-                                     "the channels")
+        raise LimitError(
+            "roi_rows",
+            f"{rows}×{cols} pixels × {frames_per_channel(request)} frames × "
+            f"{len(channels)} channels = {cost} pixel-frames exceed the limit of "
+            f"{limits.max_samples} (SENSORIUM_MAX_SAMPLES): shrink the ROI, the steps or "
+            "the channels",
+        )
     curves = ccd.quantum_efficiency_curves()
     out = []
     for name in channels:
@@ -64,7 +73,7 @@ def characterize(request, limits: Limits | None = None) -> dict:
             "roi": [rows, cols],
             "exposure_s": request.exposure_s,
             "illumination_f_number": request.illumination_f_number,
-            "pixel_area_m2": full.pitch_m ** 2,
+            "pixel_area_m2": full.pitch_m**2,
             "effective_fill_factor": full.effective_fill_factor,
             "acceptance_half_angle_deg": full.acceptance_half_angle_deg,
             "effective_projected_solid_angle_sr": full.projected_solid_angle_sr,
@@ -99,4 +108,3 @@ def _json_ready(obj):
     if isinstance(obj, np.bool_):
         return bool(obj)
     return obj
-

@@ -58,9 +58,6 @@ def main(argv=None) -> int:
 
         settings = get_settings()
         # the HTTP layer sits above this one: uvicorn imports it by name
-        uvicorn.run("api.app:app", host=args.host or settings.host, port=args.port or settings.port,
-                    log_level="info")
+        uvicorn.run("api.app:app", host=args.host or settings.host, port=args.port or settings.port, log_level="info")
         return 0
     return _run(args.command, args)
-
-

@@ -24,8 +24,17 @@ from service.engine.errors import InputError
 if TYPE_CHECKING:
     from service.app.results import Result
 
-__all__ = ["FORMATS", "MEDIA_TYPES", "encode", "exr_bytes", "json_bytes", "jsonable", "png_bytes", "rows",
-           "srgb_encode"]
+__all__ = [
+    "FORMATS",
+    "MEDIA_TYPES",
+    "encode",
+    "exr_bytes",
+    "json_bytes",
+    "jsonable",
+    "png_bytes",
+    "rows",
+    "srgb_encode",
+]
 
 FORMATS = ("json", "exr", "png")
 MEDIA_TYPES = {"json": "application/json", "exr": "image/x-exr", "png": "image/png"}

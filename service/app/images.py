@@ -134,4 +134,3 @@ def _decode_exr(data: bytes, limits: Limits, field: str) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InputError(field, "EXR contains NaN or Inf")
     return np.clip(arr, 0.0, 1.0)
-

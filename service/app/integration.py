@@ -13,13 +13,22 @@ import time
 import numpy as np
 
 from service.engine.errors import InputError, LimitError
-from service.engine.imaging import ImagingPlan, make_integrand, plan_imaging
+from service.engine.imaging import make_integrand, plan_imaging
 from service.engine.integrator import integrate_function
 from service.engine.limits import Limits
 from service.engine.samplers import make_sampler
 
-__all__ = ["POISSON_PATTERN_MAX", "QUANTITY_UNITS", "check_cost", "check_radiance_sign", "error_floor",
-           "integrate_plan", "optics_summary", "plan_summary", "run_imaging"]
+__all__ = [
+    "POISSON_PATTERN_MAX",
+    "QUANTITY_UNITS",
+    "check_cost",
+    "check_radiance_sign",
+    "error_floor",
+    "integrate_plan",
+    "optics_summary",
+    "plan_summary",
+    "run_imaging",
+]
 
 POISSON_PATTERN_MAX = 4096  # dart throwing of the cached periodic pattern is O(m²): bound its cost
 
@@ -34,8 +43,9 @@ QUANTITY_UNITS = {
 }
 
 
-def check_cost(photosites: int, sampling, limits: Limits, field_size: str, output_values: int,
-               output_format: str | None) -> None:
+def check_cost(
+    photosites: int, sampling, limits: Limits, field_size: str, output_values: int, output_format: str | None
+) -> None:
     """Refuse (LimitError, before any allocation) requests beyond the configured limits."""
     if photosites > limits.max_photosites:
         raise LimitError(field_size, f"{photosites} output samples exceed the limit of {limits.max_photosites}")
@@ -44,40 +54,63 @@ def check_cost(photosites: int, sampling, limits: Limits, field_size: str, outpu
         if getattr(sampling, "target_rel_error", None):
             spp = max(spp, sampling.max_samples_per_pixel)
         if spp > limits.max_samples_per_pixel:
-            raise LimitError("sampling.samples_per_pixel",
-                             f"{spp} exceeds the limit of {limits.max_samples_per_pixel} samples per pixel")
+            raise LimitError(
+                "sampling.samples_per_pixel",
+                f"{spp} exceeds the limit of {limits.max_samples_per_pixel} samples per pixel",
+            )
         if sampling.sampler == "poisson_disk":
             per = spp // (sampling.replicates or make_sampler("poisson_disk").default_replicates(spp))
             if per > POISSON_PATTERN_MAX:
-                raise LimitError("sampling.samples_per_pixel",
-                                 f"poisson_disk patterns are limited to {POISSON_PATTERN_MAX} points per replicate "
-                                 f"(asked {per}); use more replicates or the jittered/sobol samplers")
+                raise LimitError(
+                    "sampling.samples_per_pixel",
+                    f"poisson_disk patterns are limited to {POISSON_PATTERN_MAX} points per replicate "
+                    f"(asked {per}); use more replicates or the jittered/sobol samplers",
+                )
         total = photosites * spp
         if total > limits.max_samples:
-            raise LimitError("sampling.samples_per_pixel",
-                             f"{photosites} photosites × {spp} samples = {total} samples exceed the limit of "
-                             f"{limits.max_samples}")
+            raise LimitError(
+                "sampling.samples_per_pixel",
+                f"{photosites} photosites × {spp} samples = {total} samples exceed the limit of {limits.max_samples}",
+            )
     if output_format == "json" and output_values > limits.max_json_values:
-        raise LimitError("format", f"{output_values} values are too many for JSON (limit {limits.max_json_values}); "
-                                   "use format=exr")
+        raise LimitError(
+            "format", f"{output_values} values are too many for JSON (limit {limits.max_json_values}); use format=exr"
+        )
 
 
 def _error_model(sampler, n, r, plan_dims):
     if plan_dims == 0:
         return "every dimension exact or dropped: exact to floating-point rounding; std_error is 0"
     if sampler.deterministic:
-        return (f"spread of {r} interleaved sub-grid means / sqrt({r}); the grid is deterministic, so this "
-                "indicates discretisation error but is not a statistical error")
+        return (
+            f"spread of {r} interleaved sub-grid means / sqrt({r}); the grid is deterministic, so this "
+            "indicates discretisation error but is not a statistical error"
+        )
     if r == n:
         return "sample standard deviation / sqrt(n) (independent samples)"
     if r > 1:
-        return (f"standard deviation of {r} independently randomised replicate means / sqrt({r}); "
-                f"|estimate − truth|/std_error follows Student's t with {r - 1} degrees of freedom")
+        return (
+            f"standard deviation of {r} independently randomised replicate means / sqrt({r}); "
+            f"|estimate − truth|/std_error follows Student's t with {r - 1} degrees of freedom"
+        )
     return "one replicate: no error estimate (std_error is NaN / null)"
 
 
-def integrate_plan(scene, sites, optics, shutter, responses, sampling, limits: Limits, iplan, *,
-                   output_matrix=None, channels: int = 1, rel_floor: float | None = None, seed_offset: int = 0):
+def integrate_plan(
+    scene,
+    sites,
+    optics,
+    shutter,
+    responses,
+    sampling,
+    limits: Limits,
+    iplan,
+    *,
+    output_matrix=None,
+    channels: int = 1,
+    rel_floor: float | None = None,
+    seed_offset: int = 0,
+):
     """Integrate a made plan with the generic integrator.
 
     Returns ``(estimate, info)``; ``info`` has n (samples per photosite per round), r (replicates), adaptive,
@@ -93,10 +126,21 @@ def integrate_plan(scene, sites, optics, shutter, responses, sampling, limits: L
     rounds = max(1, sampling.max_samples_per_pixel // n) if adaptive else 1
     integrand = make_integrand(scene, sites, optics, shutter, responses, iplan, output_matrix=output_matrix)
     t1 = time.perf_counter()
-    est = integrate_function(integrand, sites.count, sampler, n, r, iplan.dims, sampling.seed + seed_offset,
-                             channels=channels, tile_samples=limits.tile_samples, workers=limits.workers,
-                             target_rel_error=sampling.target_rel_error if adaptive else None,
-                             max_rounds=rounds, rel_floor=error_floor(scene) if rel_floor is None else rel_floor)
+    est = integrate_function(
+        integrand,
+        sites.count,
+        sampler,
+        n,
+        r,
+        iplan.dims,
+        sampling.seed + seed_offset,
+        channels=channels,
+        tile_samples=limits.tile_samples,
+        workers=limits.workers,
+        target_rel_error=sampling.target_rel_error if adaptive else None,
+        max_rounds=rounds,
+        rel_floor=error_floor(scene) if rel_floor is None else rel_floor,
+    )
     elapsed = time.perf_counter() - t1
     if iplan.dims == 0:
         est.std_error = np.zeros_like(est.mean)
@@ -120,34 +164,61 @@ def plan_summary(iplan, est, info, sampling) -> dict:
     }
 
 
-def run_imaging(scene, sites, optics, shutter, responses, sampling, limits: Limits, *, psf=None,
-                diffraction: bool = False, contact: bool = True):
+def run_imaging(
+    scene,
+    sites,
+    optics,
+    shutter,
+    responses,
+    sampling,
+    limits: Limits,
+    *,
+    psf=None,
+    diffraction: bool = False,
+    contact: bool = True,
+):
     """Plan and integrate the imager integral for any photosite set: the one path every imager takes.
 
     Returns ``(estimate, plan_dict, seconds_integrating)``; the estimate's mean is the filtered radiance
     per photosite (W·sr⁻¹·m⁻²·nm⁻¹) and its std_error is 0 where every dimension was exact.
     """
     try:
-        iplan = plan_imaging(scene, sites, optics, shutter, responses, planner=sampling.planner,
-                             method=sampling.method, diffraction=diffraction, psf=psf)
+        iplan = plan_imaging(
+            scene,
+            sites,
+            optics,
+            shutter,
+            responses,
+            planner=sampling.planner,
+            method=sampling.method,
+            diffraction=diffraction,
+            psf=psf,
+        )
     except ValueError as exc:
         raise InputError("sampling.method", str(exc)) from None
     est, info = integrate_plan(scene, sites, optics, shutter, responses, sampling, limits, iplan)
-    plan = {**plan_summary(iplan, est, info, sampling),
-            "optics": optics_summary(optics),
-            "shutter": {"kind": shutter.kind, "effective_exposure_s": shutter.effective_exposure_s},
-            "notes": []}
+    plan = {
+        **plan_summary(iplan, est, info, sampling),
+        "optics": optics_summary(optics),
+        "shutter": {"kind": shutter.kind, "effective_exposure_s": shutter.effective_exposure_s},
+        "notes": [],
+    }
     if not contact:
-        plan["notes"].append("filtered_radiance is normalised to the on-axis throughput: off axis it includes "
-                             "the relative illumination (cos⁴ fall-off)")
+        plan["notes"].append(
+            "filtered_radiance is normalised to the on-axis throughput: off axis it includes "
+            "the relative illumination (cos⁴ fall-off)"
+        )
     return est, plan, info["seconds"]
 
 
 def check_radiance_sign(scene, quantity):
     lo, _ = scene.radiance_range()
     if quantity != "filtered_radiance" and lo < 0:
-        raise InputError("scene", f"scene radiance reaches {lo:g} W·sr⁻¹·m⁻²·nm⁻¹ < 0; photon and electron "
-                                  "quantities need non-negative radiance (raise the offset)")
+        raise InputError(
+            "scene",
+            f"scene radiance reaches {lo:g} W·sr⁻¹·m⁻²·nm⁻¹ < 0; photon and electron "
+            "quantities need non-negative radiance (raise the offset)",
+        )
 
 
 def error_floor(scene) -> float:
@@ -164,4 +235,3 @@ def optics_summary(optics) -> dict:
     if hasattr(optics, "blur_diameter_m"):
         out["defocus_blur_diameter_m"] = optics.blur_diameter_m()
     return out
-

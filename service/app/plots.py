@@ -19,8 +19,13 @@ from sensor_models.retina import ConeMosaic
 from sensor_models.retina_output import mosaic_picture
 from service.engine.analysis import Aliasing, Pattern, Spectrum
 
-__all__ = ["aliasing_figure_png", "characterization_figure_png", "filter_figure_png", "mosaic_figure_png",
-           "pattern_figure_png"]
+__all__ = [
+    "aliasing_figure_png",
+    "characterization_figure_png",
+    "filter_figure_png",
+    "mosaic_figure_png",
+    "pattern_figure_png",
+]
 
 
 def pattern_figure_png(pattern: Pattern, spectrum: Spectrum) -> bytes:
@@ -76,19 +81,24 @@ def aliasing_figure_png(res: Aliasing) -> bytes:
     fig = Figure(figsize=(15, 3.6), dpi=80)
     axes = fig.subplots(1, 5)
     e = res.energies
-    panels = [("reconstruction", "reconstruction g", None),
-              ("reference", "band-limited reference", None),
-              ("prealiasing", f"prealiasing (ms {e['prealiasing']:.3g})", "e"),
-              ("postaliasing", f"postaliasing (ms {e['postaliasing']:.3g})", "e"),
-              ("blur", f"passband error (ms {e['blur']:.3g})", "e")]
+    panels = [
+        ("reconstruction", "reconstruction g", None),
+        ("reference", "band-limited reference", None),
+        ("prealiasing", f"prealiasing (ms {e['prealiasing']:.3g})", "e"),
+        ("postaliasing", f"postaliasing (ms {e['postaliasing']:.3g})", "e"),
+        ("blur", f"passband error (ms {e['blur']:.3g})", "e"),
+    ]
     lim = max(1e-12, float(np.max(np.abs(res.images["reference"]))))
     for ax, (key, title, kind) in zip(axes, panels):
         ax.imshow(res.images[key], cmap="gray", vmin=-lim, vmax=lim, interpolation="nearest")
         ax.set_title(title, fontsize=9)
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.suptitle(f"{res.filter['name']} {res.filter['parameters']}: {res.sample_grid[0]}×{res.sample_grid[1]} → "
-                 f"{res.output_grid[0]}×{res.output_grid[1]}, total error ms {e['total_error']:.3g}", fontsize=10)
+    fig.suptitle(
+        f"{res.filter['name']} {res.filter['parameters']}: {res.sample_grid[0]}×{res.sample_grid[1]} → "
+        f"{res.output_grid[0]}×{res.output_grid[1]}, total error ms {e['total_error']:.3g}",
+        fontsize=10,
+    )
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
@@ -97,7 +107,12 @@ def aliasing_figure_png(res: Aliasing) -> bytes:
 
 def mosaic_figure_png(mosaic: ConeMosaic, spectrum, span_mm: float) -> bytes:
     """PNG: the mosaic (apertures coloured by type) beside its radially averaged power spectrum."""
-    cones = {"x_m": mosaic.x_m, "y_m": mosaic.y_m, "type": mosaic.types, "aperture_diameter_m": mosaic.aperture_diameter_m}
+    cones = {
+        "x_m": mosaic.x_m,
+        "y_m": mosaic.y_m,
+        "type": mosaic.types,
+        "aperture_diameter_m": mosaic.aperture_diameter_m,
+    }
     fig = Figure(figsize=(13, 4.2))
     ax = fig.subplots(1, 3)
     ax[0].imshow(np.clip(mosaic_picture(cones, np.ones(mosaic.count)), 0, 1))
@@ -145,7 +160,7 @@ def characterization_figure_png(result: dict) -> bytes:
         ax2.loglog(mu_p[good], x[good] / sig[good], ".", color=col, ms=4, label=f"{lab}: measured")
         eta, sd = f["quantum_efficiency"], f["temporal_dark_noise_e"]
         mp = np.logspace(math.log10(max(mu_p[good].min(), 1e-3)), math.log10(f["saturation_irradiation_photons"]), 200)
-        snr = eta * mp / np.sqrt(sd ** 2 + QUANTIZATION_VAR_DN2 / K ** 2 + eta * mp)
+        snr = eta * mp / np.sqrt(sd**2 + QUANTIZATION_VAR_DN2 / K**2 + eta * mp)
         ax2.loglog(mp, snr, "-", color=col, lw=1, label=f"model η = {eta:.3g}, σd = {sd:.3g} e⁻")
     ax1.set_xlabel("μy − μy.dark [DN]")
     ax1.set_ylabel("σ²y − σ²y.dark [DN²]")
@@ -161,4 +176,3 @@ def characterization_figure_png(result: dict) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", metadata={"Software": None})
     return buf.getvalue()
-

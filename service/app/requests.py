@@ -8,7 +8,7 @@ are refused (a misspelt parameter is an error, not a silent default).
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Optional, Union
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -56,7 +56,9 @@ class IlluminantSpectrum(Spec):
 
     kind: Literal["illuminant"]
     name: str = Field("D65", description="colour-science illuminant name, e.g. D65, A, F2")
-    reflectance: Optional[SpectrumTable] = Field(None, description="reflectance factor table (0–1) multiplying the illuminant")
+    reflectance: SpectrumTable | None = Field(
+        None, description="reflectance factor table (0–1) multiplying the illuminant"
+    )
     luminance_cd_m2: float = Field(100.0, gt=0.0, le=1e9, description="luminance of the resulting radiance, cd/m²")
 
 
@@ -65,15 +67,16 @@ class BlackbodySpectrum(Spec):
 
     kind: Literal["blackbody"]
     temperature_k: float = Field(5500.0, ge=100.0, le=1e6, description="kelvin")
-    luminance_cd_m2: Optional[float] = Field(100.0, gt=0.0, le=1e12,
-                                             description="luminance to scale to, cd/m²; null = absolute Planck radiance")
+    luminance_cd_m2: float | None = Field(
+        100.0, gt=0.0, le=1e12, description="luminance to scale to, cd/m²; null = absolute Planck radiance"
+    )
 
 
 class TableSpectrum(Spec):
     """Absolute spectral radiance table (W·sr⁻¹·m⁻²·nm⁻¹) and lines."""
 
     kind: Literal["table"]
-    table: Optional[SpectrumTable] = Field(None, description="continuous part, W·sr⁻¹·m⁻²·nm⁻¹")
+    table: SpectrumTable | None = Field(None, description="continuous part, W·sr⁻¹·m⁻²·nm⁻¹")
     lines: list[SpectralLine] = Field(default_factory=list, max_length=1000)
 
     @model_validator(mode="after")
@@ -85,7 +88,7 @@ class TableSpectrum(Spec):
         return self
 
 
-SpectrumSpec = Annotated[Union[IlluminantSpectrum, BlackbodySpectrum, TableSpectrum], Field(discriminator="kind")]
+SpectrumSpec = Annotated[IlluminantSpectrum | BlackbodySpectrum | TableSpectrum, Field(discriminator="kind")]
 
 
 class FlickerSpec(Spec):
@@ -102,10 +105,12 @@ class SceneCommon(Spec):
     velocity_m_s: tuple[float, float] = Field((0.0, 0.0), description="translation of the content, m/s (scene plane)")
     angular_velocity_rad_s: float = Field(0.0, ge=-1e6, le=1e6, description="rotation rate, rad/s counter-clockwise")
     rotation_center_m: tuple[Coord, Coord] = Field((0.0, 0.0), description="centre of rotation, metres")
-    flicker: Optional[FlickerSpec] = None
-    spectrum: Optional[SpectrumSpec] = Field(
-        None, description="spectral power distribution; when given, the scene's levels are dimensionless "
-                          "multipliers of it (null = grey: the levels are spectral radiance, flat over the band)")
+    flicker: FlickerSpec | None = None
+    spectrum: SpectrumSpec | None = Field(
+        None,
+        description="spectral power distribution; when given, the scene's levels are dimensionless "
+        "multipliers of it (null = grey: the levels are spectral radiance, flat over the band)",
+    )
 
 
 # ---------------------------------------------------------------- scenes
@@ -130,7 +135,9 @@ class CheckerboardScene(SceneCommon):
 
     kind: Literal["checkerboard"]
     square_m: Length = Field(1e-5, description="side of one square, metres")
-    phase_m: tuple[Coord, Coord] = Field((0.0, 0.0), description="(x, y) of a bright square's lower-left corner, metres")
+    phase_m: tuple[Coord, Coord] = Field(
+        (0.0, 0.0), description="(x, y) of a bright square's lower-left corner, metres"
+    )
     low: Radiance = Field(0.0, description="dark-square spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹")
     high: Radiance = Field(1.0, description="bright-square spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹")
 
@@ -171,34 +178,42 @@ class MitsubaScene(Spec):
     """
 
     kind: Literal["mitsuba"]
-    builtin: Optional[Literal[MITSUBA_BUILTINS]] = Field(None, description="a built-in scene (GET /v1/scenes)")
-    scene_dict: Optional[dict] = Field(
-        None, description="Mitsuba scene dictionary in JSON: objects {\"type\": plugin, ...}, transforms "
-                          "{\"type\": \"transform\", \"ops\": [{\"translate\": [x, y, z]}, {\"rotate\": "
-                          "{\"axis\": [x, y, z], \"angle\": deg}}, {\"scale\": s}, {\"lookat\": {...}}, "
-                          "{\"matrix\": [[4 × 4]]}]} applied in order, metres")
-    xml: Optional[str] = Field(None, max_length=4 * 1024 * 1024,
-                               description="Mitsuba 3 XML scene text (no DOCTYPE, entities or <include>)")
-    max_depth: Optional[int] = Field(None, ge=1, le=64,
-                                     description="longest light path (Mitsuba max_depth; default: the scene's, "
-                                                 "else 8)")
+    builtin: Literal[MITSUBA_BUILTINS] | None = Field(None, description="a built-in scene (GET /v1/scenes)")
+    scene_dict: dict | None = Field(
+        None,
+        description='Mitsuba scene dictionary in JSON: objects {"type": plugin, ...}, transforms '
+        '{"type": "transform", "ops": [{"translate": [x, y, z]}, {"rotate": '
+        '{"axis": [x, y, z], "angle": deg}}, {"scale": s}, {"lookat": {...}}, '
+        '{"matrix": [[4 × 4]]}]} applied in order, metres',
+    )
+    xml: str | None = Field(
+        None, max_length=4 * 1024 * 1024, description="Mitsuba 3 XML scene text (no DOCTYPE, entities or <include>)"
+    )
+    max_depth: int | None = Field(
+        None, ge=1, le=64, description="longest light path (Mitsuba max_depth; default: the scene's, else 8)"
+    )
 
     @model_validator(mode="after")
     def _one_source(self):
         given = [n for n in ("builtin", "scene_dict", "xml") if getattr(self, n) is not None]
         if len(given) != 1:
-            raise ValueError("give exactly one of builtin, scene_dict or xml" + (
-                f" (got {', '.join(given)})" if given else ""))
+            raise ValueError(
+                "give exactly one of builtin, scene_dict or xml" + (f" (got {', '.join(given)})" if given else "")
+            )
         return self
 
 
-SceneSpec = Annotated[Union[UniformScene, ZonePlateScene, CheckerboardScene, SlantedEdgeScene, GratingScene,
-                            DisplayScene, MitsubaScene],
-                      Field(discriminator="kind")]
+SceneSpec = Annotated[
+    UniformScene | ZonePlateScene | CheckerboardScene | SlantedEdgeScene | GratingScene | DisplayScene | MitsubaScene,
+    Field(discriminator="kind"),
+]
 
 
-Coord3 = tuple[Annotated[float, Field(ge=-1e6, le=1e6)], Annotated[float, Field(ge=-1e6, le=1e6)],
-               Annotated[float, Field(ge=-1e6, le=1e6)]]
+Coord3 = tuple[
+    Annotated[float, Field(ge=-1e6, le=1e6)],
+    Annotated[float, Field(ge=-1e6, le=1e6)],
+    Annotated[float, Field(ge=-1e6, le=1e6)],
+]
 
 
 class CameraSpec(Spec):
@@ -207,8 +222,9 @@ class CameraSpec(Spec):
 
     origin: Coord3 = Field(description="pupil centre, metres")
     target: Coord3 = Field(description="a point on the optical axis, metres")
-    up: Coord3 = Field((0.0, 1.0, 0.0), description="direction towards the top of the image (not parallel to "
-                                                    "target − origin)")
+    up: Coord3 = Field(
+        (0.0, 1.0, 0.0), description="direction towards the top of the image (not parallel to target − origin)"
+    )
 
     @model_validator(mode="after")
     def _geometry(self):
@@ -240,7 +256,7 @@ class ThinLensOptics(Spec):
     kind: Literal["thin_lens"]
     focal_length_m: float = Field(0.05, gt=0.0, le=10.0, description="metres")
     f_number: float = Field(2.8, ge=0.5, le=1000.0, description="focal length / entrance pupil diameter")
-    focus_distance_m: Optional[float] = Field(None, gt=0.0, le=1e9, description="metres; null = infinity")
+    focus_distance_m: float | None = Field(None, gt=0.0, le=1e9, description="metres; null = infinity")
     scene_distance_m: float = Field(1.0, gt=0.0, le=1e9, description="distance of the scene plane, metres")
     diffraction: bool = Field(False, description="apply the Airy PSF of the working f-number at each wavelength")
 
@@ -251,7 +267,7 @@ class ThinLensOptics(Spec):
         return self
 
 
-OpticsSpec = Annotated[Union[PinholeOptics, ThinLensOptics], Field(discriminator="kind")]
+OpticsSpec = Annotated[PinholeOptics | ThinLensOptics, Field(discriminator="kind")]
 
 
 class ShutterSpec(Spec):
@@ -269,19 +285,33 @@ class SamplingSpec(Spec):
     sampler: Literal[SAMPLER_NAMES] = Field("jittered", description="sample pattern within each photosite")
     samples_per_pixel: int = Field(16, ge=1, le=1 << 20, description="samples per photosite (all replicates together)")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="random seed; same request + seed → same bytes")
-    replicates: Optional[int] = Field(None, ge=1, le=1 << 20,
-                                      description="independent replicates the samples are split into for the standard error "
-                                                  "(default: 4 where samples_per_pixel allows; random: every sample)")
+    replicates: int | None = Field(
+        None,
+        ge=1,
+        le=1 << 20,
+        description="independent replicates the samples are split into for the standard error "
+        "(default: 4 where samples_per_pixel allows; random: every sample)",
+    )
     method: Literal["auto", "monte_carlo", "exact"] = Field(
-        "auto", description="auto: the planner uses closed forms where they exist; monte_carlo: always sample; "
-                            "exact: demand the closed form (422 if none)")
-    planner: bool = Field(True, description="drop or integrate exactly the dimensions the scene does not need; "
-                                            "false samples every dimension (the reference)")
-    target_rel_error: Optional[float] = Field(None, gt=0.0, le=1.0,
-                                              description="adaptive: keep sampling a photosite until its std_error ≤ "
-                                                          "target × |estimate| (rounds of samples_per_pixel)")
-    max_samples_per_pixel: int = Field(1024, ge=1, le=1 << 20,
-                                       description="cap on samples per photosite when target_rel_error is set")
+        "auto",
+        description="auto: the planner uses closed forms where they exist; monte_carlo: always sample; "
+        "exact: demand the closed form (422 if none)",
+    )
+    planner: bool = Field(
+        True,
+        description="drop or integrate exactly the dimensions the scene does not need; "
+        "false samples every dimension (the reference)",
+    )
+    target_rel_error: float | None = Field(
+        None,
+        gt=0.0,
+        le=1.0,
+        description="adaptive: keep sampling a photosite until its std_error ≤ "
+        "target × |estimate| (rounds of samples_per_pixel)",
+    )
+    max_samples_per_pixel: int = Field(
+        1024, ge=1, le=1 << 20, description="cap on samples per photosite when target_rel_error is set"
+    )
 
     @model_validator(mode="after")
     def _replicates(self):
@@ -290,14 +320,16 @@ class SamplingSpec(Spec):
         return self
 
 
-OutputQuantity = Literal["filtered_radiance", "photons", "electrons", "collected_electrons", "dn", "isomerizations",
-                         "noisy_isomerizations"]
+OutputQuantity = Literal[
+    "filtered_radiance", "photons", "electrons", "collected_electrons", "dn", "isomerizations", "noisy_isomerizations"
+]
 
 
 # ---------------------------------------------------------------- requests
+from pydantic import Discriminator, Tag  # noqa: E402
+
 from sensor_models.spec import CCDSensor  # noqa: E402
 from sensor_models.spec_retina import RetinaSensor  # noqa: E402
-from pydantic import Discriminator, Tag  # noqa: E402
 
 
 def _sensor_kind(value) -> str:
@@ -307,8 +339,9 @@ def _sensor_kind(value) -> str:
     return getattr(value, "kind", "ccd")
 
 
-SensorSpec = Annotated[Union[Annotated[CCDSensor, Tag("ccd")], Annotated[RetinaSensor, Tag("retina")]],
-                       Discriminator(_sensor_kind)]
+SensorSpec = Annotated[
+    Annotated[CCDSensor, Tag("ccd")] | Annotated[RetinaSensor, Tag("retina")], Discriminator(_sensor_kind)
+]
 
 
 class CaptureRequest(Spec):
@@ -316,10 +349,14 @@ class CaptureRequest(Spec):
 
     scene: SceneSpec
     sensor: SensorSpec
-    optics: Optional[OpticsSpec] = Field(None, description="null: contact imaging (scene plane = sensor plane); "
-                                                           "a 3-D scene (kind mitsuba) needs pinhole or thin_lens")
-    camera: Optional[CameraSpec] = Field(None, description="3-D scenes only: camera pose in metres (null: the "
-                                                           "scene's own camera)")
+    optics: OpticsSpec | None = Field(
+        None,
+        description="null: contact imaging (scene plane = sensor plane); "
+        "a 3-D scene (kind mitsuba) needs pinhole or thin_lens",
+    )
+    camera: CameraSpec | None = Field(
+        None, description="3-D scenes only: camera pose in metres (null: the scene's own camera)"
+    )
     exposure_s: float = Field(0.01, gt=0.0, le=3600.0, description="exposure (integration) time, seconds")
     shutter: ShutterSpec = Field(default_factory=ShutterSpec)
     sampling: SamplingSpec = Field(default_factory=SamplingSpec)

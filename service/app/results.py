@@ -73,9 +73,17 @@ class Result:
 
     def json_body(self) -> dict[str, Any]:
         """The JSON body: kind, shape, quantity, units, the type's arrays, plan, timings, estimated RMSE."""
-        return {"kind": self.kind, "shape": self.shape, "quantity": self.quantity, "units": self.units,
-                **self.json_arrays(), "plan": self.plan, "timing_s": self.timing_s, "timings_s": self.timings_s,
-                "estimated_rmse": self.estimated_rmse}
+        return {
+            "kind": self.kind,
+            "shape": self.shape,
+            "quantity": self.quantity,
+            "units": self.units,
+            **self.json_arrays(),
+            "plan": self.plan,
+            "timing_s": self.timing_s,
+            "timings_s": self.timings_s,
+            "estimated_rmse": self.estimated_rmse,
+        }
 
     def to_json(self) -> bytes:
         return codecs.json_bytes(self.json_body())
@@ -87,10 +95,14 @@ class Result:
 
     def exr_header(self) -> dict[str, str]:
         """String attributes: kind, quantity, units, the request, the plan and the estimated RMSE."""
-        return {"sensorium_kind": self.kind, "quantity": self.quantity, "units": self.units,
-                "request": json.dumps(self.request, separators=(",", ":")),
-                "plan": json.dumps(self.plan, separators=(",", ":")),
-                "estimated_rmse": repr(self.estimated_rmse)}
+        return {
+            "sensorium_kind": self.kind,
+            "quantity": self.quantity,
+            "units": self.units,
+            "request": json.dumps(self.request, separators=(",", ":")),
+            "plan": json.dumps(self.plan, separators=(",", ":")),
+            "estimated_rmse": repr(self.estimated_rmse),
+        }
 
     def to_exr(self) -> bytes:
         return codecs.exr_bytes(self.exr_channels(), self.exr_header())
@@ -149,8 +161,12 @@ class DisplayResult(Result):
     outputs: DisplayOutputs | None = None
 
     def json_arrays(self) -> dict[str, Any]:
-        body = {"luminance": codecs.rows(self.mean), "std_error": codecs.rows(self.std_error),
-                "xyz": codecs.rows(self.xyz), "xyz_units": self.xyz_units}
+        body = {
+            "luminance": codecs.rows(self.mean),
+            "std_error": codecs.rows(self.std_error),
+            "xyz": codecs.rows(self.xyz),
+            "xyz_units": self.xyz_units,
+        }
         if self.outputs is not None:
             body.update(codecs.jsonable(self.outputs.json_fields()))
         return body
@@ -169,6 +185,9 @@ class DisplayResult(Result):
 
     def preview_linear(self) -> np.ndarray:
         """XYZ → linear sRGB divided by the display's white luminance."""
-        peak = (self.outputs.white_luminance_cd_m2 if self.outputs is not None
-                else self.request["display"]["peak_luminance_cd_m2"])
+        peak = (
+            self.outputs.white_luminance_cd_m2
+            if self.outputs is not None
+            else self.request["display"]["peak_luminance_cd_m2"]
+        )
         return self.xyz @ np.linalg.inv(rgb_to_xyz_matrix("sRGB")).T / peak

@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 
-from sensor_models.ccd import poisson
 from sensor_models.retina import (
     ConeMosaic,
     EyeMovementScene,
@@ -54,10 +53,17 @@ def check_cone_count(spec, limits: Limits, field: str = "sensor.field_deg") -> f
 def mosaic_of(spec, limits: Limits, field: str = "sensor.field_deg") -> ConeMosaic:
     """The cone mosaic a retina spec (or mosaic request) describes, its size checked first."""
     check_cone_count(spec, limits, field)
-    return generate_mosaic(spec.center_ecc_deg, spec.field_deg, seed=spec.seed, jitter_fovea=spec.jitter_fovea,
-                           jitter_periphery=spec.jitter_periphery, lm_ratio=spec.lm_ratio,
-                           s_fraction=spec.s_fraction, s_free_diameter_deg=spec.s_free_diameter_deg,
-                           aperture_ratio=spec.aperture_ratio)
+    return generate_mosaic(
+        spec.center_ecc_deg,
+        spec.field_deg,
+        seed=spec.seed,
+        jitter_fovea=spec.jitter_fovea,
+        jitter_periphery=spec.jitter_periphery,
+        lm_ratio=spec.lm_ratio,
+        s_fraction=spec.s_fraction,
+        s_free_diameter_deg=spec.s_free_diameter_deg,
+        aperture_ratio=spec.aperture_ratio,
+    )
 
 
 def capture_retina(req, limits: Limits, output_format, t0) -> RetinaCaptureResult:
@@ -65,11 +71,14 @@ def capture_retina(req, limits: Limits, output_format, t0) -> RetinaCaptureResul
     spec = req.sensor
     quantity = req.output_quantity
     if req.scene.kind == "mitsuba" or req.camera is not None:
-        raise InputError("scene.kind" if req.scene.kind == "mitsuba" else "camera",
-                         "3-D scenes are imaged by the CCD sensor (sensor.kind \"ccd\") with pinhole or thin_lens optics")
+        raise InputError(
+            "scene.kind" if req.scene.kind == "mitsuba" else "camera",
+            '3-D scenes are imaged by the CCD sensor (sensor.kind "ccd") with pinhole or thin_lens optics',
+        )
     if quantity not in RETINA_QUANTITIES:
-        raise InputError("output_quantity", f"{quantity!r} is not a retina quantity; expected one of "
-                                            f"{', '.join(RETINA_QUANTITIES)}")
+        raise InputError(
+            "output_quantity", f"{quantity!r} is not a retina quantity; expected one of {', '.join(RETINA_QUANTITIES)}"
+        )
     if req.optics is not None:
         raise InputError("optics", "the retina has its own optics: set sensor.pupil_diameter_m and sensor.eye_psf")
     expected = check_cone_count(spec, limits)
@@ -81,20 +90,30 @@ def capture_retina(req, limits: Limits, output_format, t0) -> RetinaCaptureResul
     if spec.pigments is not None:
         pg = spec.pigments
         tab = lambda t: Spectrum(t.wavelengths_nm, t.values)  # noqa: E731
-        components = PigmentComponents((tab(pg.absorbance_l), tab(pg.absorbance_m), tab(pg.absorbance_s)),
-                                       tab(pg.lens_density), tab(pg.macular_density), tuple(pg.optical_density),
-                                       pg.macular_falloff_deg)
+        components = PigmentComponents(
+            (tab(pg.absorbance_l), tab(pg.absorbance_m), tab(pg.absorbance_s)),
+            tab(pg.lens_density),
+            tab(pg.macular_density),
+            tuple(pg.optical_density),
+            pg.macular_falloff_deg,
+        )
     if mosaic.count == 0:
         raise InputError("sensor.field_deg", "the field holds no cones; make it larger")
-    retina = Retina(mosaic, aperture=spec.aperture, integration_time_s=spec.integration_time_s,
-                    pupil_diameter_m=spec.pupil_diameter_m,
-                    classes_by_eccentricity=spec.eccentricity_dependent_spectra, components=components)
+    retina = Retina(
+        mosaic,
+        aperture=spec.aperture,
+        integration_time_s=spec.integration_time_s,
+        pupil_diameter_m=spec.pupil_diameter_m,
+        classes_by_eccentricity=spec.eccentricity_dependent_spectra,
+        components=components,
+    )
     f = retina.focal_length_m
     optics = ThinLens(f, f / spec.pupil_diameter_m, spec.scene_distance_m, spec.scene_distance_m)
     t = spec.integration_time_s
     if spec.drift_diffusion_arcmin2_s > 0 or spec.microsaccades:
-        path = EyePath.generate(t, spec.drift_diffusion_arcmin2_s, spec.seed,
-                                microsaccades=[m.model_dump() for m in spec.microsaccades])
+        path = EyePath.generate(
+            t, spec.drift_diffusion_arcmin2_s, spec.seed, microsaccades=[m.model_dump() for m in spec.microsaccades]
+        )
         scene = EyeMovementScene(scene, path, spec.scene_distance_m)
     psf = {"none": None, "westheimer": WestheimerPSF(float(deg_to_mm(1.0))), "diffraction": None}[spec.eye_psf]
     sites = retina.photosites()
@@ -103,13 +122,27 @@ def capture_retina(req, limits: Limits, output_format, t0) -> RetinaCaptureResul
         responses = band_indicators(responses)
     shutter = Shutter(t)
     t1 = time.perf_counter()
-    est, plan, t_int = run_imaging(scene, sites, optics, shutter, responses, req.sampling, limits, psf=psf,
-                                   diffraction=spec.eye_psf == "diffraction", contact=False)
+    est, plan, t_int = run_imaging(
+        scene,
+        sites,
+        optics,
+        shutter,
+        responses,
+        req.sampling,
+        limits,
+        psf=psf,
+        diffraction=spec.eye_psf == "diffraction",
+        contact=False,
+    )
     t2 = time.perf_counter()
     mean, se = est.mean, est.std_error
     if quantity != "filtered_radiance":
-        k = count_factors(responses, 1.0, optics.throughput_sr, shutter.effective_exposure_s)[
-            sites.class_at(np.arange(sites.count))] * retina.aperture_area_m2()
+        k = (
+            count_factors(responses, 1.0, optics.throughput_sr, shutter.effective_exposure_s)[
+                sites.class_at(np.arange(sites.count))
+            ]
+            * retina.aperture_area_m2()
+        )
         mean, se = mean * k, se * k
         if quantity == "noisy_isomerizations":
             from sensor_models.ccd import poisson
@@ -117,12 +150,28 @@ def capture_retina(req, limits: Limits, output_format, t0) -> RetinaCaptureResul
             rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([req.sampling.seed, 0x1503])))
             mean = poisson(rng, mean)
             plan["notes"].append("std_error is the Monte Carlo error of the expected value, not the Poisson noise")
-    plan["mosaic"] = {"cones": mosaic.count, "L": int(np.sum(mosaic.types == 0)), "M": int(np.sum(mosaic.types == 1)),
-                      "S": int(np.sum(mosaic.types == 2)), **mosaic.params}
+    plan["mosaic"] = {
+        "cones": mosaic.count,
+        "L": int(np.sum(mosaic.types == 0)),
+        "M": int(np.sum(mosaic.types == 1)),
+        "S": int(np.sum(mosaic.types == 2)),
+        **mosaic.params,
+    }
     t3 = time.perf_counter()
-    cones = {"x_m": mosaic.x_m, "y_m": mosaic.y_m, "type": mosaic.types,
-             "aperture_diameter_m": mosaic.aperture_diameter_m}
-    return RetinaCaptureResult(quantity=quantity, units=QUANTITY_UNITS[quantity], mean=mean, std_error=se,
-                  plan=plan, timing_s=t3 - t0, request=req.model_dump(mode="json"), cones=cones,
-                  timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0})
-
+    cones = {
+        "x_m": mosaic.x_m,
+        "y_m": mosaic.y_m,
+        "type": mosaic.types,
+        "aperture_diameter_m": mosaic.aperture_diameter_m,
+    }
+    return RetinaCaptureResult(
+        quantity=quantity,
+        units=QUANTITY_UNITS[quantity],
+        mean=mean,
+        std_error=se,
+        plan=plan,
+        timing_s=t3 - t0,
+        request=req.model_dump(mode="json"),
+        cones=cones,
+        timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0},
+    )

@@ -46,17 +46,25 @@ class Settings(BaseSettings, Limits):
     max_body_bytes: int = Field(64 * 1024 * 1024, ge=1, description="Largest HTTP request body, bytes.")
     asset_dir: str = Field(
         default_factory=lambda: os.path.join(tempfile.gettempdir(), f"sensorium-assets-{os.getuid()}"),
-        description="Directory uploaded assets are stored in (created with mode 0700).")
+        description="Directory uploaded assets are stored in (created with mode 0700).",
+    )
     max_asset_bytes: int = Field(16 * 1024 * 1024, ge=1, description="Largest uploaded asset, bytes.")
-    mitsuba_variant: str = Field("auto", pattern="^(auto|llvm_ad_spectral|scalar_spectral)$",
-                                 description="Mitsuba variant for 3-D scenes: auto (LLVM where a libLLVM 19 "
-                                             "loads, else scalar), llvm_ad_spectral or scalar_spectral.")
+    mitsuba_variant: str = Field(
+        "auto",
+        pattern="^(auto|llvm_ad_spectral|scalar_spectral)$",
+        description="Mitsuba variant for 3-D scenes: auto (LLVM where a libLLVM 19 "
+        "loads, else scalar), llvm_ad_spectral or scalar_spectral.",
+    )
     mitsuba_batch: int = Field(1 << 18, ge=1024, description="Rays per Mitsuba call (fixed batch shape).")
-    mitsuba_scalar_max_rays: int = Field(1 << 20, ge=1, description="Most rays one request may trace with "
-                                                                   "the scalar_spectral fallback.")
-    drjit_libllvm_path: str | None = Field(None, validation_alias=AliasChoices("DRJIT_LIBLLVM_PATH"),
-                                           description="libLLVM 19 for Mitsuba's LLVM variant (Dr.Jit's own "
-                                                       "variable; searched in the usual places when unset).")
+    mitsuba_scalar_max_rays: int = Field(
+        1 << 20, ge=1, description="Most rays one request may trace with the scalar_spectral fallback."
+    )
+    drjit_libllvm_path: str | None = Field(
+        None,
+        validation_alias=AliasChoices("DRJIT_LIBLLVM_PATH"),
+        description="libLLVM 19 for Mitsuba's LLVM variant (Dr.Jit's own "
+        "variable; searched in the usual places when unset).",
+    )
 
     def limits(self) -> Limits:
         """The engine's cost limits from these settings."""

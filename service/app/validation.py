@@ -22,6 +22,7 @@ def _union_tags() -> dict[str, set[str]]:
 
     from display_models.spec import DisplaySpec  # noqa: PLC0415  (cycle: requests → validation)
     from service.app import requests as spec  # noqa: PLC0415
+
     tags: dict[str, set[str]] = {}
     for field, union in (("scene", spec.SceneSpec), ("display", DisplaySpec), ("sensor", spec.SensorSpec)):
         for model in typing.get_args(typing.get_args(union)[0]):
@@ -35,8 +36,7 @@ _TYPE_LABELS = {"float", "int", "str", "bool", "list", "dict", "tuple"}
 
 def _is_type_label(part: str) -> bool:
     """pydantic names the member of a non-discriminated union it tried (``float``, ``list[float]``)."""
-    return part in _TYPE_LABELS or ("[" in part and part.split("[")[0] in _TYPE_LABELS) or part.startswith(
-        "function-")
+    return part in _TYPE_LABELS or ("[" in part and part.split("[")[0] in _TYPE_LABELS) or part.startswith("function-")
 
 
 def _field(loc) -> str:
@@ -44,8 +44,11 @@ def _field(loc) -> str:
     parts = [str(p) for p in loc]
     if parts and parts[0] in ("body", "query", "path"):
         parts = parts[1:]
-    out = [p for i, p in enumerate(parts)
-           if not (i > 0 and p in _union_tags().get(parts[i - 1], ())) and not _is_type_label(p)]
+    out = [
+        p
+        for i, p in enumerate(parts)
+        if not (i > 0 and p in _union_tags().get(parts[i - 1], ())) and not _is_type_label(p)
+    ]
     return ".".join(out) or "body"
 
 

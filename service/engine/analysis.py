@@ -18,7 +18,6 @@ frequencies in cycles per sample, Nyquist = 1/2).
 
 from __future__ import annotations
 
-import io
 import math
 from dataclasses import dataclass, field
 
@@ -26,8 +25,8 @@ import numpy as np
 from scipy import fft as sfft
 
 from service.engine import filters as _filters
-from service.engine.limits import Limits
 from service.engine.errors import InputError, LimitError
+from service.engine.limits import Limits
 
 # ==================================================================================== spectra
 
@@ -96,17 +95,20 @@ def power_spectrum(points, f_max: int | None = None, limits: Limits | None = Non
     f_max = int(f_max)
     F = 2 * f_max + 1
     if n * F * F > limits.max_spectrum_terms:
-        raise LimitError("f_max", f"N·(2·f_max + 1)² = {n * F * F} exceeds the limit of {limits.max_spectrum_terms}; "
-                                  "lower f_max or the number of points")
+        raise LimitError(
+            "f_max",
+            f"N·(2·f_max + 1)² = {n * F * F} exceeds the limit of {limits.max_spectrum_terms}; "
+            "lower f_max or the number of points",
+        )
     f = np.arange(-f_max, f_max + 1, dtype=np.float64)
     S = np.zeros((F, F), dtype=np.complex128)
     chunk = max(1, min(n, (1 << 22) // F))
     for s in range(0, n, chunk):
-        q = p[s:s + chunk]
+        q = p[s : s + chunk]
         ex = np.exp(-2j * math.pi * np.outer(q[:, 0], f))  # (n, F): f_x
         ey = np.exp(-2j * math.pi * np.outer(q[:, 1], f))  # (n, F): f_y
         S += ey.T @ ex  # rows f_y, columns f_x
-    P = (S.real ** 2 + S.imag ** 2) / n
+    P = (S.real**2 + S.imag**2) / n
     fy, fx = np.meshgrid(f, f, indexing="ij")
     ring = np.rint(np.hypot(fx, fy)).astype(np.int64)
     inside = ring <= f_max
@@ -114,8 +116,15 @@ def power_spectrum(points, f_max: int | None = None, limits: Limits | None = Non
     sums = np.bincount(ring[inside], weights=P[inside], minlength=f_max + 1)
     radial = sums / np.maximum(counts, 1)
     k = np.arange(f_max + 1, dtype=np.float64)
-    return Spectrum(frequencies=k, frequencies_nyquist=k / (0.5 * math.sqrt(n)), radial_mean=radial,
-                    ring_counts=counts, image=P, f_max=f_max, count=n)
+    return Spectrum(
+        frequencies=k,
+        frequencies_nyquist=k / (0.5 * math.sqrt(n)),
+        radial_mean=radial,
+        ring_counts=counts,
+        image=P,
+        f_max=f_max,
+        count=n,
+    )
 
 
 def jitter_expected_periodogram(n_x: int, n_y: int, f_max: int) -> np.ndarray:
@@ -152,9 +161,15 @@ class Pattern:
     notes: list[str] = field(default_factory=list)
 
 
-def sampling_pattern(sampler: str, seed: int = 0, count: int | None = None, grid=None,
-                     method: str = "cells", radius: float | None = None,
-                     limits: Limits | None = None) -> Pattern:
+def sampling_pattern(
+    sampler: str,
+    seed: int = 0,
+    count: int | None = None,
+    grid=None,
+    method: str = "cells",
+    radius: float | None = None,
+    limits: Limits | None = None,
+) -> Pattern:
     """One pattern of a sampler over the whole unit square (one "photosite", one replicate).
 
     ``grid`` = [n_x, n_y] strata for ``grid``, ``jittered`` and ``multijittered`` (the pattern is
@@ -167,8 +182,8 @@ def sampling_pattern(sampler: str, seed: int = 0, count: int | None = None, grid
     Raises InputError naming ``sampler``, ``count``, ``grid``, ``radius`` or ``method``;
     LimitError when N exceeds ``limits.max_pattern_points``.
     """
-    from service.engine import poisson
-    from service.engine import samplers
+    from service.engine import poisson, samplers
+
     limits = limits or Limits()
     if sampler not in samplers.SAMPLER_NAMES:
         raise InputError("sampler", f"unknown sampler {sampler!r}; expected one of {', '.join(samplers.SAMPLER_NAMES)}")
@@ -202,17 +217,27 @@ def sampling_pattern(sampler: str, seed: int = 0, count: int | None = None, grid
                 raise InputError("radius", f"radius must lie in (0, {poisson.MAX_RADIUS}], got {radius!r}")
             expected = 4.0 * poisson.PACKING_FRACTION.get(method, 0.6) / (math.pi * r * r)
             if expected > limits.max_pattern_points:
-                raise LimitError("radius", f"radius {r:g} gives about {expected:.0f} points, over the limit of "
-                                           f"{limits.max_pattern_points}")
+                raise LimitError(
+                    "radius",
+                    f"radius {r:g} gives about {expected:.0f} points, over the limit of {limits.max_pattern_points}",
+                )
             res = poisson.poisson_disk_points(radius=r, seed=seed, method=method)
         else:
             if n < 16:
                 raise InputError("count" if grid is None else "grid", "poisson_disk needs at least 16 points")
             res = poisson.poisson_disk_points(count=n, seed=seed, method=method)
-        return Pattern(points=res.points, sampler=sampler, seed=seed, radius=res.radius, method=method,
-                       notes=[f"{method} Poisson-disk set on the unit torus, minimum distance {res.radius:.6g}"
-                              + (", maximal" if res.maximal else "")
-                              + ("; size is random (about the requested count)" if radius is None else "")])
+        return Pattern(
+            points=res.points,
+            sampler=sampler,
+            seed=seed,
+            radius=res.radius,
+            method=method,
+            notes=[
+                f"{method} Poisson-disk set on the unit torus, minimum distance {res.radius:.6g}"
+                + (", maximal" if res.maximal else "")
+                + ("; size is random (about the requested count)" if radius is None else "")
+            ],
+        )
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, 0xA7A])))
     if sampler == "grid":
         i = np.arange(n)
@@ -226,10 +251,12 @@ def sampling_pattern(sampler: str, seed: int = 0, count: int | None = None, grid
     else:
         pts = samplers.make_sampler(sampler).samples(0, 1, n, 1, 2, seed)[0, 0]
     pts = np.minimum(pts, np.nextafter(1.0, 0.0))
-    return Pattern(points=np.ascontiguousarray(pts), sampler=sampler, seed=seed,
-                   grid=(nx, ny) if sampler in ("grid", "jittered", "multijittered") else None)
-
-
+    return Pattern(
+        points=np.ascontiguousarray(pts),
+        sampler=sampler,
+        seed=seed,
+        grid=(nx, ny) if sampler in ("grid", "jittered", "multijittered") else None,
+    )
 
 
 # ==================================================================================== filters
@@ -238,13 +265,19 @@ def sampling_pattern(sampler: str, seed: int = 0, count: int | None = None, grid
 #: finite B, C; the Mitchell–Netravali parameter plane of interest is [0, 1]², allowed here
 #: with margin).  Radii and widths are bounded so that quadratures stay cheap.
 PARAM_RANGES = {
-    "B": (-1.0, 2.0), "C": (-1.0, 2.0), "beta": (0.0, 100.0), "radius": (1e-3, 64.0),
-    "sigma": (1e-3, 16.0), "a": (1.0, 64.0), "half_width": (1e-3, 64.0),
+    "B": (-1.0, 2.0),
+    "C": (-1.0, 2.0),
+    "beta": (0.0, 100.0),
+    "radius": (1e-3, 64.0),
+    "sigma": (1e-3, 16.0),
+    "a": (1.0, 64.0),
+    "half_width": (1e-3, 64.0),
 }
 
 
-def make_checked_filter(name: str, params: dict | None = None, field_prefix: str = "",
-                        param_prefix: str | None = None) -> _filters.Filter:
+def make_checked_filter(
+    name: str, params: dict | None = None, field_prefix: str = "", param_prefix: str | None = None
+) -> _filters.Filter:
     """:func:`service.engine.filters.make_filter` with the ranges of :data:`PARAM_RANGES`; errors become
     InputError naming ``field_prefix + "name"`` or ``param_prefix + parameter`` (default
     ``field_prefix + "params."``)."""
@@ -252,7 +285,9 @@ def make_checked_filter(name: str, params: dict | None = None, field_prefix: str
     pp = field_prefix + "params." if param_prefix is None else param_prefix
     key = name.strip().lower().replace("-", "_") if isinstance(name, str) else name
     if key not in _filters.FILTER_NAMES:
-        raise InputError(field_prefix + "name", f"unknown filter {name!r}; known filters: {', '.join(_filters.FILTER_NAMES)}")
+        raise InputError(
+            field_prefix + "name", f"unknown filter {name!r}; known filters: {', '.join(_filters.FILTER_NAMES)}"
+        )
     for pname, v in params.items():
         if pname in PARAM_RANGES:
             lo, hi = PARAM_RANGES[pname]
@@ -279,14 +314,28 @@ def filter_defaults() -> list[dict]:
         f = _filters.make_filter(name)
         params = {fl.name: getattr(f, fl.name) for fl in dataclasses.fields(f)}
         fixed = name in ("bspline", "catmull_rom", "mitchell_netravali")
-        out.append({"name": name, "class": type(f).__name__, "parameters": params, "fixed_parameters": fixed,
-                    "radius": float(f.radius), "frequency_response_method": f.frequency_response_method,
-                    "warnings": list(f.warnings)})
+        out.append(
+            {
+                "name": name,
+                "class": type(f).__name__,
+                "parameters": params,
+                "fixed_parameters": fixed,
+                "radius": float(f.radius),
+                "frequency_response_method": f.frequency_response_method,
+                "warnings": list(f.warnings),
+            }
+        )
     return out
 
 
-def describe_filter(name: str, params: dict | None = None, points: int = 201, frequencies: int = 101,
-                    f_max: float = 2.0, param_prefix: str = "") -> dict:
+def describe_filter(
+    name: str,
+    params: dict | None = None,
+    points: int = 201,
+    frequencies: int = 101,
+    f_max: float = 2.0,
+    param_prefix: str = "",
+) -> dict:
     """A filter on a grid: values h(x) at ``points`` positions over [−radius, radius] (samples),
     the integral ∫h (quad; should be 1), the frequency response H(f) at ``frequencies`` values on
     [0, f_max] cycles per sample (Nyquist 0.5), H at Nyquist, radius and warnings."""
@@ -308,15 +357,15 @@ def describe_filter(name: str, params: dict | None = None, points: int = 201, fr
         "parameters": {fl.name: getattr(filt, fl.name) for fl in dataclasses.fields(filt)},
         "radius": R,
         "integral": float(filt.integral()),
-        "x": x, "values": np.asarray(filt(x), dtype=np.float64),
-        "frequencies": f, "response": H,
+        "x": x,
+        "values": np.asarray(filt(x), dtype=np.float64),
+        "frequencies": f,
+        "response": H,
         "response_at_nyquist": float(filt.frequency_response(0.5)),
         "frequency_response_method": filt.frequency_response_method,
         "warnings": list(filt.warnings),
         "units": {"x": "samples", "values": "1/samples", "frequencies": "cycles per sample", "response": "1"},
     }
-
-
 
 
 # ==================================================================================== aliasing
@@ -370,9 +419,16 @@ def _band_mask(M: int, Q: int) -> np.ndarray:
     return (np.abs(f) < 0.5 - 1e-12).astype(np.float64)
 
 
-def aliasing_decomposition(signal, sample_grid=(128, 128), output_grid=(512, 512), filter_name: str = "kaiser_sinc",
-                           filter_params: dict | None = None, max_frequency: float | None = None,
-                           limits: Limits | None = None, field_prefix: str = "") -> Aliasing:
+def aliasing_decomposition(
+    signal,
+    sample_grid=(128, 128),
+    output_grid=(512, 512),
+    filter_name: str = "kaiser_sinc",
+    filter_params: dict | None = None,
+    max_frequency: float | None = None,
+    limits: Limits | None = None,
+    field_prefix: str = "",
+) -> Aliasing:
     """Sample ``signal`` on an n_x × n_y grid, reconstruct it with a separable filter on the output
     grid, and split the error against the ideally band-limited signal (see :class:`Aliasing`).
 
@@ -398,7 +454,9 @@ def aliasing_decomposition(signal, sample_grid=(128, 128), output_grid=(512, 512
     ny, nx = _grid_pair(sample_grid, field_prefix + "sample_grid")
     My, Mx = _grid_pair(output_grid, field_prefix + "output_grid")
     if Mx % nx or My % ny or Mx < nx or My < ny:
-        raise InputError(field_prefix + "output_grid", "output_grid must be an integer multiple of sample_grid in each axis")
+        raise InputError(
+            field_prefix + "output_grid", "output_grid must be an integer multiple of sample_grid in each axis"
+        )
     if nx < 4 or ny < 4:
         raise InputError(field_prefix + "sample_grid", "sample_grid needs at least 4 samples per axis")
     Qx, Qy = Mx // nx, My // ny
@@ -407,9 +465,11 @@ def aliasing_decomposition(signal, sample_grid=(128, 128), output_grid=(512, 512
     while fmax >= min(Qx, Qy) * p - 0.5:
         p += 1
     if (Mx * p) * (My * p) > limits.max_analysis_pixels:
-        raise LimitError(field_prefix + "output_grid",
-                         f"{My * p}×{Mx * p} analysis pixels (output grid × {p} refinement for frequencies up to "
-                         f"{fmax:.3g} cycles per sample) exceed the limit of {limits.max_analysis_pixels}")
+        raise LimitError(
+            field_prefix + "output_grid",
+            f"{My * p}×{Mx * p} analysis pixels (output grid × {p} refinement for frequencies up to "
+            f"{fmax:.3g} cycles per sample) exceed the limit of {limits.max_analysis_pixels}",
+        )
     filt = make_checked_filter(filter_name, filter_params, field_prefix + "filter.")
     # --- the signal and its ideal band-limited version
     Fx, Fy = Mx * p, My * p
@@ -420,9 +480,9 @@ def aliasing_decomposition(signal, sample_grid=(128, 128), output_grid=(512, 512
     mask_y = _band_mask(Fy, Qy * p)
     mask_x = _band_mask(Fx, Qx * p)[: Fx // 2 + 1]
     f_bl_fine = sfft.irfft2(spec * mask_y[:, None] * mask_x[None, :], s=(Fy, Fx))
-    signal_energy_fine = float(np.mean(f_fine ** 2))
+    signal_energy_fine = float(np.mean(f_fine**2))
     f_bl = np.ascontiguousarray(f_bl_fine[::p, ::p])
-    above = signal_energy_fine - float(np.mean(f_bl_fine ** 2))
+    above = signal_energy_fine - float(np.mean(f_bl_fine**2))
     del f_fine, spec, f_bl_fine
     # --- samples
     xs = np.arange(nx, dtype=np.float64)
@@ -468,14 +528,28 @@ def aliasing_decomposition(signal, sample_grid=(128, 128), output_grid=(512, 512
 
     return Aliasing(
         energies=energies,
-        images={"reference": f_bl, "reconstruction": g, "error": err, "prealiasing": e_pre,
-                "postaliasing": e_post, "blur": e_blur, "samples": s},
-        sample_grid=(nx, ny), output_grid=(Mx, My),
-        filter={"name": filter_name, "parameters": {fl.name: getattr(filt, fl.name) for fl in dataclasses.fields(filt)},
-                "radius": float(filt.radius), "warnings": list(filt.warnings)},
-        notes=[f"periodic model on the torus of {nx}×{ny} samples; output grid {Mx}×{My} (Q = {Qx}×{Qy})",
-               f"band-limited reference by FFT on a {Fx}×{Fy} grid (refinement {p})",
-               "energies are mean squares over the output grid, in signal units squared"],
+        images={
+            "reference": f_bl,
+            "reconstruction": g,
+            "error": err,
+            "prealiasing": e_pre,
+            "postaliasing": e_post,
+            "blur": e_blur,
+            "samples": s,
+        },
+        sample_grid=(nx, ny),
+        output_grid=(Mx, My),
+        filter={
+            "name": filter_name,
+            "parameters": {fl.name: getattr(filt, fl.name) for fl in dataclasses.fields(filt)},
+            "radius": float(filt.radius),
+            "warnings": list(filt.warnings),
+        },
+        notes=[
+            f"periodic model on the torus of {nx}×{ny} samples; output grid {Mx}×{My} (Q = {Qx}×{Qy})",
+            f"band-limited reference by FFT on a {Fx}×{Fy} grid (refinement {p})",
+            "energies are mean squares over the output grid, in signal units squared",
+        ],
     )
 
 
@@ -498,10 +572,17 @@ def zone_plate_k(sample_grid, relative_frequency: float) -> float:
     return math.pi * float(relative_frequency) / min(int(sample_grid[0]), int(sample_grid[1]))
 
 
-def zone_plate_aliasing(sample_grid=(128, 128), output_grid=(512, 512), k: float | None = None,
-                        relative_frequency: float | None = None, filter_name: str = "kaiser_sinc",
-                        filter_params: dict | None = None, amplitude: float = 1.0,
-                        limits: Limits | None = None, field_prefix: str = "") -> Aliasing:
+def zone_plate_aliasing(
+    sample_grid=(128, 128),
+    output_grid=(512, 512),
+    k: float | None = None,
+    relative_frequency: float | None = None,
+    filter_name: str = "kaiser_sinc",
+    filter_params: dict | None = None,
+    amplitude: float = 1.0,
+    limits: Limits | None = None,
+    field_prefix: str = "",
+) -> Aliasing:
     """The lecture's experiment: the zone plate f = amplitude·sin(k((x − c_x)² + (y − c_y)²)),
     centred on the sample grid (c = (n_x/2, n_y/2) samples; continuous across the torus seam),
     sampled on ``sample_grid`` and reconstructed on ``output_grid`` (e.g. 128² → 512² with a
@@ -528,11 +609,20 @@ def zone_plate_aliasing(sample_grid=(128, 128), output_grid=(512, 512), k: float
     def zone(x, y):
         return amplitude * np.sin(k * ((x - cx) ** 2 + (y - cy) ** 2))
 
-    res = aliasing_decomposition(zone, (nx, ny), output_grid, filter_name, filter_params, max_frequency=fmax,
-                                 limits=limits, field_prefix=field_prefix)
-    res.notes.insert(0, f"zone plate sin(k r²), k = {k:.6g} rad/sample², corner frequency {fmax:.4g} cycles/sample "
-                        f"= {2 * fmax:.4g} × Nyquist")
+    res = aliasing_decomposition(
+        zone,
+        (nx, ny),
+        output_grid,
+        filter_name,
+        filter_params,
+        max_frequency=fmax,
+        limits=limits,
+        field_prefix=field_prefix,
+    )
+    res.notes.insert(
+        0,
+        f"zone plate sin(k r²), k = {k:.6g} rad/sample², corner frequency {fmax:.4g} cycles/sample "
+        f"= {2 * fmax:.4g} × Nyquist",
+    )
     res.filter["k_rad_per_sample2"] = k
     return res
-
-

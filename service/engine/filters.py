@@ -38,9 +38,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 from scipy import integrate, special
@@ -98,22 +99,13 @@ def _check_param(
     ValueError naming the filter and the parameter.
     """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(
-            f"invalid parameter for filter {filter_name!r}: {param} must be a "
-            f"real number, got {value!r}"
-        )
+        raise ValueError(f"invalid parameter for filter {filter_name!r}: {param} must be a real number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
-        raise ValueError(
-            f"invalid parameter for filter {filter_name!r}: {param} must be "
-            f"finite, got {v!r}"
-        )
+        raise ValueError(f"invalid parameter for filter {filter_name!r}: {param} must be finite, got {v!r}")
     if minimum is not None and (v < minimum or (v == minimum and not inclusive)):
         op = ">=" if inclusive else ">"
-        raise ValueError(
-            f"invalid parameter for filter {filter_name!r}: {param} must be "
-            f"{op} {minimum:g}, got {v!r}"
-        )
+        raise ValueError(f"invalid parameter for filter {filter_name!r}: {param} must be {op} {minimum:g}, got {v!r}")
     return v
 
 
@@ -146,9 +138,7 @@ def _quad_segments(
     total = 0.0
     for a, b in zip(breaks[:-1], breaks[1:]):
         if b > a:
-            val, _ = integrate.quad(
-                func, a, b, epsabs=epsabs, epsrel=epsrel, limit=_LIMIT, **kw
-            )
+            val, _ = integrate.quad(func, a, b, epsabs=epsabs, epsrel=epsrel, limit=_LIMIT, **kw)
             total += val
     return total
 
@@ -322,9 +312,7 @@ class Filter:
             rho = np.hypot(xa.astype(np.float64), ya.astype(np.float64))
             out = self._h64(rho) / z2
         else:
-            raise ValueError(
-                f"unknown 2-D form {form!r}; expected 'separable' or 'radial'"
-            )
+            raise ValueError(f"unknown 2-D form {form!r}; expected 'separable' or 'radial'")
         return _finish(out, dtype)
 
     # ---- frequency domain ---------------------------------------------
@@ -544,17 +532,17 @@ class Mitchell(Filter):
         return 2.0
 
     @classmethod
-    def bspline(cls) -> "Mitchell":
+    def bspline(cls) -> Mitchell:
         """Cubic B-spline, (B, C) = (1, 0): smooth, non-negative, not interpolating."""
         return cls(1.0, 0.0)
 
     @classmethod
-    def catmull_rom(cls) -> "Mitchell":
+    def catmull_rom(cls) -> Mitchell:
         """Catmull-Rom spline, (B, C) = (0, 1/2): interpolating (h(0)=1, h(+-1)=0)."""
         return cls(0.0, 0.5)
 
     @classmethod
-    def mitchell_netravali(cls) -> "Mitchell":
+    def mitchell_netravali(cls) -> Mitchell:
         """Mitchell-Netravali recommended filter, (B, C) = (1/3, 1/3)."""
         return cls(1.0 / 3.0, 1.0 / 3.0)
 
@@ -688,10 +676,7 @@ class Sinc(Filter):
 
     @property
     def warnings(self) -> tuple[str, ...]:
-        return (
-            f"ideal sinc truncated at radius {self.radius:g} samples; "
-            "true sinc has infinite extent",
-        )
+        return (f"ideal sinc truncated at radius {self.radius:g} samples; true sinc has infinite extent",)
 
     def _raw(self, ax):
         return np.where(ax <= self.radius, np.sinc(ax), 0.0)
@@ -756,9 +741,7 @@ def make_filter(name: str, **params) -> Filter:
         raise ValueError(f"filter name must be a string, got {name!r}")
     key = name.strip().lower().replace("-", "_")
     if key not in _REGISTRY:
-        raise ValueError(
-            f"unknown filter name {name!r}; known filters: {', '.join(FILTER_NAMES)}"
-        )
+        raise ValueError(f"unknown filter name {name!r}; known filters: {', '.join(FILTER_NAMES)}")
     cls, fixed = _REGISTRY[key]
     if fixed is not None:
         if params:

@@ -115,8 +115,8 @@ def airy():
 class ImagingPlan:
     """Per-dimension decisions; ``dims`` maps sampled dimensions to their columns in u."""
 
-    status: dict = field(default_factory=dict)   # dim -> "sampled" | "exact" | "dropped"
-    reason: dict = field(default_factory=dict)   # dim -> why
+    status: dict = field(default_factory=dict)  # dim -> "sampled" | "exact" | "dropped"
+    reason: dict = field(default_factory=dict)  # dim -> why
     columns: dict = field(default_factory=dict)  # sampled dim -> slice into u
     dims: int = 0
     area_closed_form: bool = False
@@ -126,7 +126,9 @@ class ImagingPlan:
     psf: object = None  # object with offsets(u1, u2, wavelength_nm, f_number) and needs_wavelength
 
     def describe(self) -> dict:
-        return {d: {"status": self.status[d], "reason": self.reason[d]} for d in ("area", "direction", "time", "wavelength")}
+        return {
+            d: {"status": self.status[d], "reason": self.reason[d]} for d in ("area", "direction", "time", "wavelength")
+        }
 
     @property
     def sampled(self) -> list[str]:
@@ -144,8 +146,10 @@ class ImagingPlan:
         cols = self.columns.pop(dim, None)
         if cols is not None:
             width = cols.stop - cols.start
-            self.columns = {d: (slice(s.start - width, s.stop - width) if s.start >= cols.stop else s)
-                            for d, s in self.columns.items()}
+            self.columns = {
+                d: (slice(s.start - width, s.stop - width) if s.start >= cols.stop else s)
+                for d, s in self.columns.items()
+            }
             self.dims -= width
         self.set_status(dim, "exact", reason)
 
@@ -156,8 +160,18 @@ def _base(scene):
     return scene
 
 
-def plan_imaging(scene, photosites, optics, shutter: Shutter, responses, *, planner: bool = True,
-                 method: str = "auto", diffraction: bool = False, psf=None) -> ImagingPlan:
+def plan_imaging(
+    scene,
+    photosites,
+    optics,
+    shutter: Shutter,
+    responses,
+    *,
+    planner: bool = True,
+    method: str = "auto",
+    diffraction: bool = False,
+    psf=None,
+) -> ImagingPlan:
     """Decide sampled / exact / dropped per dimension.
 
     ``planner=False`` samples every dimension that exists (area; direction for a lens pupil or the
@@ -176,15 +190,19 @@ def plan_imaging(scene, photosites, optics, shutter: Shutter, responses, *, plan
     inner = _base(scene)
     flicker_separable = isinstance(inner, Flicker) and "time" not in inner.base.varies_in
     static = "time" not in varies
-    box_ok = (isinstance(optics, Contact) and not diffraction and hasattr(photosites.aperture, "bounds"))
+    box_ok = isinstance(optics, Contact) and not diffraction and hasattr(photosites.aperture, "bounds")
 
     # time
     if static:
-        p.status["time"], p.reason["time"] = "dropped", (
-            f"static scene: ∫S(t)dt = {shutter.effective_exposure_s:g} s ({shutter.kind} shutter) applied exactly")
+        p.status["time"], p.reason["time"] = (
+            "dropped",
+            (f"static scene: ∫S(t)dt = {shutter.effective_exposure_s:g} s ({shutter.kind} shutter) applied exactly"),
+        )
     elif planner and flicker_separable and shutter.open_s == 0 and shutter.close_s == 0:
-        p.status["time"], p.reason["time"] = "exact", (
-            "separable flicker under a box shutter: ∫S(t)(1 + m sin(2πft + φ))dt in closed form per row")
+        p.status["time"], p.reason["time"] = (
+            "exact",
+            ("separable flicker under a box shutter: ∫S(t)(1 + m sin(2πft + φ))dt in closed form per row"),
+        )
         p.flicker_exact = True
     else:
         p.status["time"], p.reason["time"] = "sampled", f"scene varies in time; t drawn from S(t) ({shutter.kind})"
@@ -195,7 +213,7 @@ def plan_imaging(scene, photosites, optics, shutter: Shutter, responses, *, plan
     # area
     closed = False
     if method != "monte_carlo" and planner and box_ok and (static or p.flicker_exact):
-        probe = (inner.base if p.flicker_exact else inner)
+        probe = inner.base if p.flicker_exact else inner
         closed = probe.box_mean(np.array([0.0]), np.array([1e-9]), np.array([0.0]), np.array([1e-9])) is not None
     if method == "exact" and not closed:
         raise ValueError("no closed-form box integral for this scene, optics and shutter")
@@ -208,14 +226,22 @@ def plan_imaging(scene, photosites, optics, shutter: Shutter, responses, *, plan
 
     # direction
     if isinstance(optics, Contact):
-        p.status["direction"], p.reason["direction"] = "dropped", (
-            f"contact imaging, scene independent of direction: projected solid angle {optics.throughput_sr:.6g} sr exact")
+        p.status["direction"], p.reason["direction"] = (
+            "dropped",
+            (
+                f"contact imaging, scene independent of direction: projected solid angle {optics.throughput_sr:.6g} sr exact"
+            ),
+        )
     elif isinstance(optics, Pinhole):
-        p.status["direction"], p.reason["direction"] = "dropped", (
-            "pinhole: one ray per sensor point; throughput πa²/f²·cos⁴θ exact")
+        p.status["direction"], p.reason["direction"] = (
+            "dropped",
+            ("pinhole: one ray per sensor point; throughput πa²/f²·cos⁴θ exact"),
+        )
     elif planner and isinstance(inner, Uniform) and not diffraction:
-        p.status["direction"], p.reason["direction"] = "exact", (
-            "uniform scene through a thin lens: exact disk view factor (cos⁴ fall-off in closed form)")
+        p.status["direction"], p.reason["direction"] = (
+            "exact",
+            ("uniform scene through a thin lens: exact disk view factor (cos⁴ fall-off in closed form)"),
+        )
         p.direction_closed_form = True
     else:
         p.status["direction"], p.reason["direction"] = "sampled", "thin-lens pupil sampled (defocus and cos⁴ emerge)"
@@ -230,8 +256,10 @@ def plan_imaging(scene, photosites, optics, shutter: Shutter, responses, *, plan
     elif basis is None:
         p.status["wavelength"], p.reason["wavelength"] = "dropped", "grey scene: ∫Q(λ)λ/(hc)dλ applied exactly"
     else:
-        p.status["wavelength"], p.reason["wavelength"] = "exact", (
-            "separable spectrum: ∫Q_c(λ)·SPD(λ)·λ dλ exact (Simpson on the union grid; lines exact)")
+        p.status["wavelength"], p.reason["wavelength"] = (
+            "exact",
+            ("separable spectrum: ∫Q_c(λ)·SPD(λ)·λ dλ exact (Simpson on the union grid; lines exact)"),
+        )
     if not planner and p.status["wavelength"] != "sampled":
         p.status["wavelength"], p.reason["wavelength"] = "sampled", "planner off: λ drawn ∝ Q(λ)·λ (lines still exact)"
 
@@ -257,8 +285,9 @@ def plan_imaging(scene, photosites, optics, shutter: Shutter, responses, *, plan
 
 
 # ---------------------------------------------------------------- integrand
-def make_integrand(scene, photosites, optics, shutter: Shutter, responses, plan: ImagingPlan,
-                   output_matrix: np.ndarray | None = None):
+def make_integrand(
+    scene, photosites, optics, shutter: Shutter, responses, plan: ImagingPlan, output_matrix: np.ndarray | None = None
+):
     """The per-sample value f_i(u) of the plan (see module docs).
 
     ``output_matrix`` (C_out × K), when given, replaces the per-class spectral contraction: every photosite
@@ -316,8 +345,13 @@ def make_integrand(scene, photosites, optics, shutter: Shutter, responses, plan:
             val = spectral(rad, cls, lam)
             if plan.flicker_exact:
                 rows = photosites.rows_at(idx)
-                fac = flicker_exposure_factor(shutter, flick.frequency_hz, flick.modulation, flick.phase_rad,
-                                              shutter.start_s + rows * shutter.line_delay_s)
+                fac = flicker_exposure_factor(
+                    shutter,
+                    flick.frequency_hz,
+                    flick.modulation,
+                    flick.phase_rad,
+                    shutter.start_s + rows * shutter.line_delay_s,
+                )
                 val = val * (fac[:, None, None] if val.ndim == 3 else fac[:, None, None, None])
             return np.array(val)
         ua = u[..., plan.columns["area"]]
@@ -350,8 +384,13 @@ def make_integrand(scene, photosites, optics, shutter: Shutter, responses, plan:
         val = spectral(np.asarray(rad, dtype=np.float64), cls, lam)
         if plan.flicker_exact:
             rows = photosites.rows_at(idx)
-            fac = flicker_exposure_factor(shutter, flick.frequency_hz, flick.modulation, flick.phase_rad,
-                                          shutter.start_s + rows * shutter.line_delay_s)
+            fac = flicker_exposure_factor(
+                shutter,
+                flick.frequency_hz,
+                flick.modulation,
+                flick.phase_rad,
+                shutter.start_s + rows * shutter.line_delay_s,
+            )
             val = val * (fac[:, None, None] if val.ndim == 3 else fac[:, None, None, None])
         if wa is not None:
             val = val * (wa if val.ndim == 3 else wa[..., None])
@@ -381,28 +420,47 @@ def plan_rays(optics, shutter: Shutter, *, planner: bool = True, method: str = "
     if method == "exact":
         raise ValueError("no closed form for a 3-D scene: use auto or monte_carlo")
     p = ImagingPlan(diffraction=psf is not None, psf=psf)
-    p.status["area"], p.reason["area"] = "sampled", "Monte Carlo over the photosite aperture (3-D scene: no closed form)"
+    p.status["area"], p.reason["area"] = (
+        "sampled",
+        "Monte Carlo over the photosite aperture (3-D scene: no closed form)",
+    )
     if optics.has_pupil:
-        p.status["direction"], p.reason["direction"] = "sampled", (
-            "thin-lens pupil sampled: each sample is a ray from its lens point towards the conjugate point on the "
-            "focus plane, so defocus follows each ray's depth in the scene; weight cos⁴θ·πa²/s_i²/G₀")
+        p.status["direction"], p.reason["direction"] = (
+            "sampled",
+            (
+                "thin-lens pupil sampled: each sample is a ray from its lens point towards the conjugate point on the "
+                "focus plane, so defocus follows each ray's depth in the scene; weight cos⁴θ·πa²/s_i²/G₀"
+            ),
+        )
     else:
-        p.status["direction"], p.reason["direction"] = "dropped", (
-            "pinhole: one chief ray per sensor point; cos⁴θ weight exact")
+        p.status["direction"], p.reason["direction"] = (
+            "dropped",
+            ("pinhole: one chief ray per sensor point; cos⁴θ weight exact"),
+        )
     if psf is not None:
         p.reason["direction"] += "; " + psf.description + " (each ray then carries one wavelength)"
         p.status["direction"] = "sampled"
-    p.status["time"], p.reason["time"] = "dropped", (
-        f"static 3-D scene (Mitsuba has no animated transforms): ∫S(t)dt = {shutter.effective_exposure_s:g} s "
-        f"({shutter.kind} shutter) applied exactly; a rolling shutter's line delay has no effect")
+    p.status["time"], p.reason["time"] = (
+        "dropped",
+        (
+            f"static 3-D scene (Mitsuba has no animated transforms): ∫S(t)dt = {shutter.effective_exposure_s:g} s "
+            f"({shutter.kind} shutter) applied exactly; a rolling shutter's line delay has no effect"
+        ),
+    )
     if psf is not None:
-        p.status["wavelength"], p.reason["wavelength"] = "sampled", (
-            "λ drawn ∝ Q_c(λ)·λ; the PSF depends on λ, so each ray carries that one wavelength in all 4 lanes")
+        p.status["wavelength"], p.reason["wavelength"] = (
+            "sampled",
+            ("λ drawn ∝ Q_c(λ)·λ; the PSF depends on λ, so each ray carries that one wavelength in all 4 lanes"),
+        )
     else:
-        p.status["wavelength"], p.reason["wavelength"] = "sampled", (
-            "hero wavelengths: one u gives λ_j = CDF⁻¹((u + j/4) mod 1), j = 0..3, CDF of Q_c(λ)·λ, traced along "
-            "the same path (Mitsuba spectral: 4 wavelengths per ray); each λ_j has pdf Q_c λ/∫Q_c λ, so the "
-            "estimate is the mean of the 4 radiances")
+        p.status["wavelength"], p.reason["wavelength"] = (
+            "sampled",
+            (
+                "hero wavelengths: one u gives λ_j = CDF⁻¹((u + j/4) mod 1), j = 0..3, CDF of Q_c(λ)·λ, traced along "
+                "the same path (Mitsuba spectral: 4 wavelengths per ray); each λ_j has pdf Q_c λ/∫Q_c λ, so the "
+                "estimate is the mean of the 4 radiances"
+            ),
+        )
     col = 0
     p.columns["area"] = slice(col, col + 2)
     col += 2
@@ -471,11 +529,19 @@ def make_ray_integrand(scene, photosites, optics, responses, plan: ImagingPlan):
             lam = wl.sample(np.mod(ul[..., None] + offsets, 1.0), cls)
         o, d, w = optics.rays(xs, ys, ud)
         o, d = scene.camera.to_world(o, d)
-        ids = (idx.astype(np.uint64)[:, None, None] * np.uint64(n)
-               + (np.arange(R, dtype=np.uint64) * np.uint64(m))[None, :, None]
-               + np.arange(m, dtype=np.uint64)[None, None, :])
-        L = scene.ray_radiance(o.reshape(-1, 3), d.reshape(-1, 3), None, lam.reshape(-1, RAY_WAVELENGTHS),
-                               ray_ids=ids.reshape(-1), seeds=sample_seeds(u).reshape(-1))
+        ids = (
+            idx.astype(np.uint64)[:, None, None] * np.uint64(n)
+            + (np.arange(R, dtype=np.uint64) * np.uint64(m))[None, :, None]
+            + np.arange(m, dtype=np.uint64)[None, None, :]
+        )
+        L = scene.ray_radiance(
+            o.reshape(-1, 3),
+            d.reshape(-1, 3),
+            None,
+            lam.reshape(-1, RAY_WAVELENGTHS),
+            ray_ids=ids.reshape(-1),
+            seeds=sample_seeds(u).reshape(-1),
+        )
         val = L.reshape(k, R, m, RAY_WAVELENGTHS).mean(axis=-1)
         if wa is not None:
             val = val * wa

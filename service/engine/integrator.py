@@ -66,10 +66,21 @@ def _round_seed(seed: int, rnd: int) -> int:
     return int(np.random.SeedSequence([int(seed), 0xADA97, rnd]).generate_state(1, np.uint64)[0] >> 1)
 
 
-def integrate_function(integrand, count: int, sampler: Sampler, samples_per_photosite: int, replicates: int,
-                       dims: int, seed: int, channels: int = 1, tile_samples: int = 2**19, workers: int = 2,
-                       target_rel_error: float | None = None, max_rounds: int = 1,
-                       rel_floor: float = 0.0) -> Estimate:
+def integrate_function(
+    integrand,
+    count: int,
+    sampler: Sampler,
+    samples_per_photosite: int,
+    replicates: int,
+    dims: int,
+    seed: int,
+    channels: int = 1,
+    tile_samples: int = 2**19,
+    workers: int = 2,
+    target_rel_error: float | None = None,
+    max_rounds: int = 1,
+    rel_floor: float = 0.0,
+) -> Estimate:
     """Estimate E_u[f_i(u)] for photosites i = 0 .. count−1.
 
     Parameters
@@ -115,7 +126,7 @@ def integrate_function(integrand, count: int, sampler: Sampler, samples_per_phot
 
         def work(first: int) -> None:
             cnt = min(tile, count - first)
-            act = active[first:first + cnt]
+            act = active[first : first + cnt]
             if not act.any():
                 return
             if dims > 0:
@@ -160,12 +171,12 @@ def _moments(s1, s2, nrep, C, block: int = 2**18):
     k = nrep if C == 1 else nrep[:, None]
     with np.errstate(invalid="ignore", divide="ignore"):
         for i in range(0, s1.shape[0], block):
-            m, q, kk = s1[i:i + block], s2[i:i + block], k[i:i + block]
-            m /= kk                      # mean of the replicate means
-            q /= kk                      # mean of their squares
+            m, q, kk = s1[i : i + block], s2[i : i + block], k[i : i + block]
+            m /= kk  # mean of the replicate means
+            q /= kk  # mean of their squares
             q -= m * m
-            np.maximum(q, 0.0, out=q)    # population variance of the replicate means
-            q /= kk - 1                  # variance of the mean: Σ(x − x̄)²/(k(k − 1))
+            np.maximum(q, 0.0, out=q)  # population variance of the replicate means
+            q /= kk - 1  # variance of the mean: Σ(x − x̄)²/(k(k − 1))
             np.sqrt(q, out=q)
     if np.any(nrep < 2):
         s2[nrep < 2] = np.nan
@@ -189,10 +200,26 @@ def aperture_integrand(scene, photosites):
     return f
 
 
-def integrate(scene, photosites, sampler: Sampler, samples_per_photosite: int, replicates: int,
-              seed: int, tile_samples: int = 2**19, workers: int = 2) -> Estimate:
+def integrate(
+    scene,
+    photosites,
+    sampler: Sampler,
+    samples_per_photosite: int,
+    replicates: int,
+    seed: int,
+    tile_samples: int = 2**19,
+    workers: int = 2,
+) -> Estimate:
     """Aperture-weighted mean radiance per photosite (area dimension only)."""
-    return integrate_function(aperture_integrand(scene, photosites), photosites.count, sampler,
-                              samples_per_photosite, replicates, 2, seed,
-                              channels=int(getattr(scene, "channels", 1)), tile_samples=tile_samples,
-                              workers=workers)
+    return integrate_function(
+        aperture_integrand(scene, photosites),
+        photosites.count,
+        sampler,
+        samples_per_photosite,
+        replicates,
+        2,
+        seed,
+        channels=int(getattr(scene, "channels", 1)),
+        tile_samples=tile_samples,
+        workers=workers,
+    )

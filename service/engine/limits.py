@@ -16,22 +16,32 @@ class Limits(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    max_photosites: int = Field(4096 * 4096, ge=1, description="Most photosites (output samples) in one capture "
-                                                               "or displayed image.")
-    max_samples: int = Field(2**27, ge=1, description="Most Monte Carlo samples (photosites × samples per "
-                                                     "photosite) in one request.")
-    max_json_values: int = Field(1024 * 1024, ge=1, description="Most numbers per array in a JSON response "
-                                                                "(use format=exr beyond).")
+    max_photosites: int = Field(
+        4096 * 4096, ge=1, description="Most photosites (output samples) in one capture or displayed image."
+    )
+    max_samples: int = Field(
+        2**27, ge=1, description="Most Monte Carlo samples (photosites × samples per photosite) in one request."
+    )
+    max_json_values: int = Field(
+        1024 * 1024, ge=1, description="Most numbers per array in a JSON response (use format=exr beyond)."
+    )
     max_display_pixels: int = Field(2048 * 2048, ge=1, description="Most input pixels in a displayed image.")
     max_samples_per_pixel: int = Field(65536, ge=1, description="Most samples per photosite.")
-    max_cones: int = Field(1_000_000, ge=1, description="Most cones in a retina mosaic (estimated from the "
-                                                       "density before generating it).")
-    tile_samples: int = Field(2**19, ge=1, description="Samples processed per integration tile; bounds working "
-                                                      "memory (about 48 bytes per sample).")
+    max_cones: int = Field(
+        1_000_000, ge=1, description="Most cones in a retina mosaic (estimated from the density before generating it)."
+    )
+    tile_samples: int = Field(
+        2**19,
+        ge=1,
+        description="Samples processed per integration tile; bounds working memory (about 48 bytes per sample).",
+    )
     workers: int = Field(2, ge=1, description="Threads the integrator runs tiles on.")
-    max_pattern_points: int = Field(1 << 20, ge=1, description="Most points in one sampling pattern "
-                                                              "(POST /v1/sampling/patterns).")
-    max_spectrum_terms: int = Field(1 << 28, ge=1, description="Most terms N·(2·f_max + 1)² of one pattern's "
-                                                              "periodogram (a non-uniform DFT).")
-    max_analysis_pixels: int = Field(1 << 22, ge=1, description="Most pixels of the fine grid of one aliasing "
-                                                               "analysis (output grid × refinement).")
+    max_pattern_points: int = Field(
+        1 << 20, ge=1, description="Most points in one sampling pattern (POST /v1/sampling/patterns)."
+    )
+    max_spectrum_terms: int = Field(
+        1 << 28, ge=1, description="Most terms N·(2·f_max + 1)² of one pattern's periodogram (a non-uniform DFT)."
+    )
+    max_analysis_pixels: int = Field(
+        1 << 22, ge=1, description="Most pixels of the fine grid of one aliasing analysis (output grid × refinement)."
+    )

@@ -68,7 +68,7 @@ class Contact:
         """Projected solid angle G₀ = π/(1 + 4N²) sr (π for the hemisphere)."""
         if self.f_number is None:
             return math.pi
-        return math.pi / (1.0 + 4.0 * self.f_number ** 2)
+        return math.pi / (1.0 + 4.0 * self.f_number**2)
 
     def map(self, xs, ys, u_pupil=None):
         """Scene points and relative weights for sensor points (identity, weight None = 1)."""
@@ -166,8 +166,9 @@ class ThinLens:
             d = np.stack(np.broadcast_arrays(xs, ys, np.full(np.shape(xs), si)), axis=-1)
         else:
             so = self.focus_distance_m
-            d = np.stack(np.broadcast_arrays(xs * (so / si) - lx, ys * (so / si) - ly,
-                                             np.full(np.shape(lx), so)), axis=-1)
+            d = np.stack(
+                np.broadcast_arrays(xs * (so / si) - lx, ys * (so / si) - ly, np.full(np.shape(lx), so)), axis=-1
+            )
         d = d / np.linalg.norm(d, axis=-1, keepdims=True)
         o = np.stack(np.broadcast_arrays(lx, ly, np.zeros(np.shape(lx))), axis=-1)
         return o, d, w
@@ -199,7 +200,7 @@ class Pinhole:
     def throughput_sr(self) -> float:
         """On-axis throughput π a²/f² (sr), the infinitesimal-pupil limit."""
         a = self.pupil_radius_m
-        return math.pi * a * a / self.focal_length_m ** 2
+        return math.pi * a * a / self.focal_length_m**2
 
     @property
     def magnification(self) -> float:

@@ -114,8 +114,7 @@ class GridPhotosites:
     def extent_m(self):
         """Half extents (metres) of the region the photosites and apertures cover."""
         hx, hy = self.aperture.bounds()
-        return (0.5 * (self.columns - 1) * self.pitch_x_m + hx,
-                0.5 * (self.rows - 1) * self.pitch_y_m + hy)
+        return (0.5 * (self.columns - 1) * self.pitch_x_m + hx, 0.5 * (self.rows - 1) * self.pitch_y_m + hy)
 
 
 @dataclass(frozen=True)
@@ -136,7 +135,7 @@ class PointPhotosites:
         return (self.count,)
 
     def centres(self, first: int, count: int):
-        return self.x_m[first:first + count], self.y_m[first:first + count]
+        return self.x_m[first : first + count], self.y_m[first : first + count]
 
     def spectral_class(self, first: int, count: int) -> np.ndarray:
         return self.class_at(np.arange(first, first + count, dtype=np.int64))

@@ -114,9 +114,15 @@ def radius_for_count(count: int, method: str = "cells") -> float:
     return math.sqrt(4.0 * PACKING_FRACTION[method] / (math.pi * count))
 
 
-def poisson_disk_points(count: int | None = None, radius: float | None = None, seed: int = 0,
-                        method: str = "cells", periodic: bool = True, k: int = 30,
-                        patience: int | None = None) -> PoissonDiskSet:
+def poisson_disk_points(
+    count: int | None = None,
+    radius: float | None = None,
+    seed: int = 0,
+    method: str = "cells",
+    periodic: bool = True,
+    k: int = 30,
+    patience: int | None = None,
+) -> PoissonDiskSet:
     """A Poisson-disk set in the unit square (see the module docs for the three methods).
 
     Parameters
@@ -185,8 +191,12 @@ class _Grid:
         # Conflicts reach ceil(r/c) cells; r·g ≤ √2 + 3r ≤ 2 for r ≤ 0.19, so ±2 cells suffice.
         # The (±2, ±2) corner cells only matter when c√2 < r (g rounded up).
         corners = r * g > math.sqrt(2.0) * (1.0 + 1e-12)
-        self.offsets = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3)
-                        if (di, dj) != (0, 0) and (corners or abs(di) + abs(dj) < 4)]
+        self.offsets = [
+            (di, dj)
+            for di in range(-2, 3)
+            for dj in range(-2, 3)
+            if (di, dj) != (0, 0) and (corners or abs(di) + abs(dj) < 4)
+        ]
         self.flat_offsets = np.array([di * P + dj for di, dj in self.offsets], dtype=np.int64)
 
     def refresh_pads(self) -> None:
@@ -194,16 +204,16 @@ class _Grid:
             return
         g = self.g
         for a, shift in ((self.px, 0.0), (self.py, 1.0)):
-            a[0:2, 2:g + 2] = a[g:g + 2, 2:g + 2] - shift
-            a[g + 2:g + 4, 2:g + 2] = a[2:4, 2:g + 2] + shift
+            a[0:2, 2 : g + 2] = a[g : g + 2, 2 : g + 2] - shift
+            a[g + 2 : g + 4, 2 : g + 2] = a[2:4, 2 : g + 2] + shift
         for a, shift in ((self.px, 1.0), (self.py, 0.0)):
-            a[:, 0:2] = a[:, g:g + 2] - shift
-            a[:, g + 2:g + 4] = a[:, 2:4] + shift
+            a[:, 0:2] = a[:, g : g + 2] - shift
+            a[:, g + 2 : g + 4] = a[:, 2:4] + shift
 
     def points(self) -> np.ndarray:
         g = self.g
-        x = self.px[2:g + 2, 2:g + 2]
-        y = self.py[2:g + 2, 2:g + 2]
+        x = self.px[2 : g + 2, 2 : g + 2]
+        y = self.py[2 : g + 2, 2 : g + 2]
         full = x != _SENTINEL
         return np.stack([x[full], y[full]], axis=-1)
 
@@ -359,7 +369,7 @@ def _refine(G: _Grid, rng: np.random.Generator, max_level: int = 16, darts: int 
     pxf = G.px.reshape(-1)
     pyf = G.py.reshape(-1)
     R2 = np.float32((G.r / c) ** 2)
-    iy, ix = np.nonzero(G.px[2:g + 2, 2:g + 2] == _SENTINEL)
+    iy, ix = np.nonzero(G.px[2 : g + 2, 2 : g + 2] == _SENTINEL)
     parent = ((iy + 2) * P + (ix + 2)).astype(np.int64)
     si = np.zeros(parent.size, dtype=np.int64)
     sj = np.zeros(parent.size, dtype=np.int64)
@@ -379,7 +389,7 @@ def _refine(G: _Grid, rng: np.random.Generator, max_level: int = 16, darts: int 
             h = np.float32(0.5 * inv)
             idx = np.nonzero(keep)[0]
             for s in range(0, idx.size, _CHUNK):
-                k = idx[s:s + _CHUNK]
+                k = idx[s : s + _CHUNK]
                 rk = run[k]
                 xc = ((sj[k] + 0.5) * inv).astype(np.float32)
                 yc = ((si[k] + 0.5) * inv).astype(np.float32)
@@ -447,7 +457,7 @@ def _refine(G: _Grid, rng: np.random.Generator, max_level: int = 16, darts: int 
         order = np.argsort(phase, kind="stable")
         bounds = np.searchsorted(phase[order], np.arange(10))
         for ph in range(9):
-            sel = order[bounds[ph]:bounds[ph + 1]]
+            sel = order[bounds[ph] : bounds[ph + 1]]
             if sel.size == 0:
                 continue
             ok = G.conflict_free(par[sel], cx[sel], cy[sel])

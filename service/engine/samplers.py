@@ -54,9 +54,9 @@ def block_draw(first: int, count: int, shape: tuple, seed: int, stream: int, kin
         n = min(BLOCK, count - start)
         rng = _block_rng(seed, stream, b)
         if kind == "random":
-            rng.random(out=out[start:start + n])
+            rng.random(out=out[start : start + n])
         else:
-            out[start:start + n] = rng.integers(0, 2**32, size=(n,) + shape, dtype=np.uint32)
+            out[start : start + n] = rng.integers(0, 2**32, size=(n,) + shape, dtype=np.uint32)
         b += 1
     return out
 
@@ -424,8 +424,19 @@ class MultiJitteredSampler(Sampler):
         return _pad_dims(u2, first, count, replicates, per_replicate, dims, seed, self.stream)
 
 
-_SAMPLERS = {cls.name: cls for cls in (GridSampler, RandomSampler, JitteredSampler, PoissonDiskSampler, SobolSampler,
-                                       HaltonSampler, OwenSobolSampler, MultiJitteredSampler)}
+_SAMPLERS = {
+    cls.name: cls
+    for cls in (
+        GridSampler,
+        RandomSampler,
+        JitteredSampler,
+        PoissonDiskSampler,
+        SobolSampler,
+        HaltonSampler,
+        OwenSobolSampler,
+        MultiJitteredSampler,
+    )
+}
 
 
 def make_sampler(name: str) -> Sampler:

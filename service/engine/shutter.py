@@ -69,7 +69,7 @@ class Shutter:
 def _trapezoid_inverse_cdf(u, T, a, b):
     """Inverse CDF of the trapezoid S(t): ramp up over [0, a], flat to T − b, ramp down to T."""
     area = T - 0.5 * (a + b)
-    c1 = 0.5 * a / area           # CDF at the end of the opening ramp
+    c1 = 0.5 * a / area  # CDF at the end of the opening ramp
     c2 = (T - b - 0.5 * a) / area  # CDF at the start of the closing ramp
     u = np.asarray(u, dtype=np.float64)
     t_up = np.sqrt(np.maximum(2.0 * a * u * area, 0.0)) if a > 0 else np.zeros_like(u)
@@ -81,8 +81,9 @@ def _trapezoid_inverse_cdf(u, T, a, b):
     return np.where(u < c1, t_up, np.where(u <= c2, t_flat, t_down))
 
 
-def flicker_exposure_factor(shutter: Shutter, frequency_hz: float, modulation: float, phase_rad: float,
-                            row_start_s) -> np.ndarray:
+def flicker_exposure_factor(
+    shutter: Shutter, frequency_hz: float, modulation: float, phase_rad: float, row_start_s
+) -> np.ndarray:
     """Exact ∫S(t)(1 + m sin(2πft + φ))dt / ∫S dt for a box shutter opening at ``row_start_s``.
 
     = 1 + m·[cos(ω t0 + φ) − cos(ω (t0 + T) + φ)]/(ω T), ω = 2πf; → 1 + m sin(ω t0 + φ) as T → 0.

@@ -77,9 +77,10 @@ class Spectrum:
                 lo, hi = min(lo, wl), max(hi, wl)
         return lo, hi
 
-    def scaled(self, factor: float) -> "Spectrum":
-        return Spectrum(self.wavelengths_nm, self.values * factor,
-                        tuple((w, a * factor) for w, a in self.lines), self.name)
+    def scaled(self, factor: float) -> Spectrum:
+        return Spectrum(
+            self.wavelengths_nm, self.values * factor, tuple((w, a * factor) for w, a in self.lines), self.name
+        )
 
     def is_grey_over(self, band) -> bool:
         """True if constant (no lines) over ``band`` = (λ₁, λ₂)."""
@@ -132,8 +133,11 @@ def integrate_product(*spectra: Spectrum, photon: bool = False) -> float:
 def flat(band_nm, value: float = 1.0, name: str = "flat") -> Spectrum:
     """value on [λ₁, λ₂] nm and zero outside (ramps one ulp wide keep the table piecewise linear)."""
     l1, l2 = float(band_nm[0]), float(band_nm[1])
-    return Spectrum(np.array([np.nextafter(l1, -np.inf), l1, l2, np.nextafter(l2, np.inf)]),
-                    np.array([0.0, value, value, 0.0]), name=name)
+    return Spectrum(
+        np.array([np.nextafter(l1, -np.inf), l1, l2, np.nextafter(l2, np.inf)]),
+        np.array([0.0, value, value, 0.0]),
+        name=name,
+    )
 
 
 def blackbody(temperature_k: float, band_nm=(360.0, 830.0), step_nm: float = 1.0) -> Spectrum:
@@ -145,14 +149,17 @@ def blackbody(temperature_k: float, band_nm=(360.0, 830.0), step_nm: float = 1.0
     lam = lam_nm * 1e-9
     x = PLANCK_J_S * SPEED_OF_LIGHT_M_S / (lam * BOLTZMANN_J_K * temperature_k)
     with np.errstate(over="ignore"):
-        b = 2 * PLANCK_J_S * SPEED_OF_LIGHT_M_S ** 2 / lam ** 5 / np.expm1(x)  # per metre of wavelength
+        b = 2 * PLANCK_J_S * SPEED_OF_LIGHT_M_S**2 / lam**5 / np.expm1(x)  # per metre of wavelength
     return Spectrum(lam_nm, b * 1e-9, name=f"blackbody {temperature_k:g} K")
 
 
 def from_colour(sd, name: str | None = None) -> Spectrum:
     """A colour-science SpectralDistribution as a Spectrum (its own sample grid)."""
-    return Spectrum(np.asarray(sd.wavelengths, dtype=np.float64), np.asarray(sd.values, dtype=np.float64),
-                    name=name or getattr(sd, "name", ""))
+    return Spectrum(
+        np.asarray(sd.wavelengths, dtype=np.float64),
+        np.asarray(sd.values, dtype=np.float64),
+        name=name or getattr(sd, "name", ""),
+    )
 
 
 def colour_science():
@@ -193,7 +200,8 @@ def count_factors(responses, area_m2: float, throughput_sr: float, effective_exp
     A in m², G₀ in sr (on-axis throughput), T_eff = ∫S(t)dt in s.
     """
     return np.asarray([integrate_product(q, photon=True) for q in responses]) * (
-        area_m2 * throughput_sr * effective_exposure_s)
+        area_m2 * throughput_sr * effective_exposure_s
+    )
 
 
 def band_indicators(responses) -> list[Spectrum]:

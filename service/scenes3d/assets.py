@@ -47,8 +47,7 @@ def max_asset_bytes() -> int:
 
 def asset_dir() -> str:
     """The service-controlled directory uploads live in (created, mode 0700)."""
-    d = os.environ.get("SENSORIUM_ASSET_DIR") or os.path.join(tempfile.gettempdir(),
-                                                              f"sensorium-assets-{os.getuid()}")
+    d = os.environ.get("SENSORIUM_ASSET_DIR") or os.path.join(tempfile.gettempdir(), f"sensorium-assets-{os.getuid()}")
     os.makedirs(d, mode=0o700, exist_ok=True)
     return os.path.realpath(d)
 
@@ -256,15 +255,19 @@ def _zone_plate_exr(path: str) -> None:
 
 
 BUILTIN_ASSETS = {
-    "zone_plate": ("exr", "512 × 512 grey zone plate 0.5 + 0.5·sin(200·r²) over the unit square [−1, 1]² "
-                          "(a bitmap texture: use as {\"type\": \"bitmap\", \"filename\": \"builtin:zone_plate\"})",
-                   _zone_plate_exr),
+    "zone_plate": (
+        "exr",
+        "512 × 512 grey zone plate 0.5 + 0.5·sin(200·r²) over the unit square [−1, 1]² "
+        '(a bitmap texture: use as {"type": "bitmap", "filename": "builtin:zone_plate"})',
+        _zone_plate_exr,
+    ),
 }
 
 
 def resolve(ref: str, field: str, formats: tuple | None = None) -> str:
     """Absolute path of an allowed asset reference (of one of ``formats``, when given); InputError naming
     ``field`` for anything else."""
+
     def check(fmt):
         if formats is not None and fmt not in formats:
             raise InputError(field, f"{ref[:80]!r} is a {fmt} asset; this plugin reads {' or '.join(formats)}")
@@ -290,9 +293,12 @@ def resolve(ref: str, field: str, formats: tuple | None = None) -> str:
                 make(tmp)
                 os.replace(tmp, path)
         return path
-    raise InputError(field, f"{ref[:80]!r} is not an allowed asset: scenes may only name files as \"asset:<id>\" "
-                            "(uploaded with POST /v1/assets) or \"builtin:<name>\" "
-                            f"({', '.join(BUILTIN_ASSETS)}); file names, paths and URLs are refused")
+    raise InputError(
+        field,
+        f'{ref[:80]!r} is not an allowed asset: scenes may only name files as "asset:<id>" '
+        '(uploaded with POST /v1/assets) or "builtin:<name>" '
+        f"({', '.join(BUILTIN_ASSETS)}); file names, paths and URLs are refused",
+    )
 
 
 def is_reference(value: str) -> bool:

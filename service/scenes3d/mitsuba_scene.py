@@ -61,22 +61,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from service.scenes3d import assets
 from service.engine.errors import InputError, LimitError
 from service.engine.imaging import splitmix64
+from service.scenes3d import assets
 
 LLVM_VARIANT = "llvm_ad_spectral"
 SCALAR_VARIANT = "scalar_spectral"
 WAVELENGTHS_PER_RAY = 4
 
 # ---------------------------------------------------------------- limits of a scene description
-MAX_DEPTH = 16          # nesting of objects and properties
-MAX_NODES = 20000       # objects and properties together
-MAX_LIST = 65536        # numbers in one list
-MAX_STRING = 1024       # characters in one string
+MAX_DEPTH = 16  # nesting of objects and properties
+MAX_NODES = 20000  # objects and properties together
+MAX_LIST = 65536  # numbers in one list
+MAX_STRING = 1024  # characters in one string
 MAX_XML_BYTES = 4 * 1024 * 1024
-MAX_PATH_DEPTH = 64     # Mitsuba max_depth
-MAX_ABS = 1e12          # magnitude of any number
+MAX_PATH_DEPTH = 64  # Mitsuba max_depth
+MAX_ABS = 1e12  # magnitude of any number
 
 
 def _env_int(name: str, default: int) -> int:
@@ -87,9 +87,23 @@ def _env_int(name: str, default: int) -> int:
 # ---------------------------------------------------------------- allowed plugins
 PLUGINS = {
     "shape": {"sphere", "rectangle", "disk", "cube", "cylinder", "obj", "ply", "shapegroup", "instance"},
-    "bsdf": {"diffuse", "dielectric", "thindielectric", "roughdielectric", "conductor", "roughconductor",
-             "plastic", "roughplastic", "twosided", "mask", "blendbsdf", "null", "principled", "bumpmap",
-             "normalmap"},
+    "bsdf": {
+        "diffuse",
+        "dielectric",
+        "thindielectric",
+        "roughdielectric",
+        "conductor",
+        "roughconductor",
+        "plastic",
+        "roughplastic",
+        "twosided",
+        "mask",
+        "blendbsdf",
+        "null",
+        "principled",
+        "bumpmap",
+        "normalmap",
+    },
     "emitter": {"area", "point", "spot", "directional", "constant", "envmap"},
     "texture": {"bitmap", "checkerboard"},
     "spectrum": {"uniform", "regular", "irregular", "blackbody", "d65"},
@@ -107,8 +121,13 @@ FILE_PLUGINS = {"obj", "ply", "bitmap", "envmap", "spectrum"}
 #: categories allowed only inside a sensor (the sensor is removed before loading)
 SENSOR_ONLY = {"film", "rfilter", "sampler"}
 #: asset formats each file-reading plugin accepts
-ASSET_FORMATS = {"obj": ("obj",), "ply": ("ply",), "bitmap": ("png", "jpeg", "exr"), "envmap": ("png", "jpeg", "exr"),
-                 "spectrum": ("spd",)}
+ASSET_FORMATS = {
+    "obj": ("obj",),
+    "ply": ("ply",),
+    "bitmap": ("png", "jpeg", "exr"),
+    "envmap": ("png", "jpeg", "exr"),
+    "spectrum": ("spd",),
+}
 SPECIAL_TYPES = {"rgb", "spectrum", "ref", "transform"}
 KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]{0,63}$")
 PATHLIKE_RE = re.compile(r"[/\\~\x00$%]|\.\.|:")
@@ -131,25 +150,53 @@ def _cornell_box() -> dict:
         "white": {"type": "diffuse", "reflectance": {"type": "rgb", "value": WHITE}},
         "green": {"type": "diffuse", "reflectance": {"type": "rgb", "value": GREEN}},
         "red": {"type": "diffuse", "reflectance": {"type": "rgb", "value": RED}},
-        "light": {"type": "rectangle",
-                  "to_world": _tf({"scale": [0.23, 0.19, 0.19]}, {"rotate": {"axis": [1, 0, 0], "angle": 90}},
-                                  {"translate": [0.0, 0.99, 0.01]}),
-                  "bsdf": ref("white"),
-                  "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [18.387, 13.9873, 6.75357]}}},
-        "floor": {"type": "rectangle", "to_world": _tf({"rotate": {"axis": [1, 0, 0], "angle": -90}},
-                                                       {"translate": [0.0, -1.0, 0.0]}), "bsdf": ref("white")},
-        "ceiling": {"type": "rectangle", "to_world": _tf({"rotate": {"axis": [1, 0, 0], "angle": 90}},
-                                                         {"translate": [0.0, 1.0, 0.0]}), "bsdf": ref("white")},
+        "light": {
+            "type": "rectangle",
+            "to_world": _tf(
+                {"scale": [0.23, 0.19, 0.19]},
+                {"rotate": {"axis": [1, 0, 0], "angle": 90}},
+                {"translate": [0.0, 0.99, 0.01]},
+            ),
+            "bsdf": ref("white"),
+            "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [18.387, 13.9873, 6.75357]}},
+        },
+        "floor": {
+            "type": "rectangle",
+            "to_world": _tf({"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"translate": [0.0, -1.0, 0.0]}),
+            "bsdf": ref("white"),
+        },
+        "ceiling": {
+            "type": "rectangle",
+            "to_world": _tf({"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0.0, 1.0, 0.0]}),
+            "bsdf": ref("white"),
+        },
         "back": {"type": "rectangle", "to_world": _tf({"translate": [0.0, 0.0, -1.0]}), "bsdf": ref("white")},
-        "green-wall": {"type": "rectangle", "to_world": _tf({"rotate": {"axis": [0, 1, 0], "angle": -90}},
-                                                            {"translate": [1.0, 0.0, 0.0]}), "bsdf": ref("green")},
-        "red-wall": {"type": "rectangle", "to_world": _tf({"rotate": {"axis": [0, 1, 0], "angle": 90}},
-                                                          {"translate": [-1.0, 0.0, 0.0]}), "bsdf": ref("red")},
-        "small-box": {"type": "cube", "to_world": _tf({"scale": 0.3}, {"rotate": {"axis": [0, 1, 0], "angle": -17}},
-                                                      {"translate": [0.335, -0.7, 0.38]}), "bsdf": ref("white")},
-        "large-box": {"type": "cube",
-                      "to_world": _tf({"scale": [0.3, 0.61, 0.3]}, {"rotate": {"axis": [0, 1, 0], "angle": 18.25}},
-                                      {"translate": [-0.33, -0.4, -0.28]}), "bsdf": ref("white")},
+        "green-wall": {
+            "type": "rectangle",
+            "to_world": _tf({"rotate": {"axis": [0, 1, 0], "angle": -90}}, {"translate": [1.0, 0.0, 0.0]}),
+            "bsdf": ref("green"),
+        },
+        "red-wall": {
+            "type": "rectangle",
+            "to_world": _tf({"rotate": {"axis": [0, 1, 0], "angle": 90}}, {"translate": [-1.0, 0.0, 0.0]}),
+            "bsdf": ref("red"),
+        },
+        "small-box": {
+            "type": "cube",
+            "to_world": _tf(
+                {"scale": 0.3}, {"rotate": {"axis": [0, 1, 0], "angle": -17}}, {"translate": [0.335, -0.7, 0.38]}
+            ),
+            "bsdf": ref("white"),
+        },
+        "large-box": {
+            "type": "cube",
+            "to_world": _tf(
+                {"scale": [0.3, 0.61, 0.3]},
+                {"rotate": {"axis": [0, 1, 0], "angle": 18.25}},
+                {"translate": [-0.33, -0.4, -0.28]},
+            ),
+            "bsdf": ref("white"),
+        },
     }
 
 
@@ -160,12 +207,20 @@ def _textured_plane() -> dict:
     return {
         "type": "scene",
         "integrator": {"type": "path", "max_depth": 2},
-        "chart": {"type": "rectangle", "to_world": _tf({"scale": [0.5, 0.5, 1.0]}),
-                  "emitter": {"type": "area", "radiance": {
-                      "type": "checkerboard", "color0": {"type": "uniform", "value": 0.9},
-                      "color1": {"type": "uniform", "value": 0.1},
-                      "to_uv": _tf({"scale": [4.0, 4.0, 1.0]})}},
-                  "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": 0.0}}},
+        "chart": {
+            "type": "rectangle",
+            "to_world": _tf({"scale": [0.5, 0.5, 1.0]}),
+            "emitter": {
+                "type": "area",
+                "radiance": {
+                    "type": "checkerboard",
+                    "color0": {"type": "uniform", "value": 0.9},
+                    "color1": {"type": "uniform", "value": 0.1},
+                    "to_uv": _tf({"scale": [4.0, 4.0, 1.0]}),
+                },
+            },
+            "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": 0.0}},
+        },
     }
 
 
@@ -177,8 +232,12 @@ def _sphere_envmap() -> dict:
         "type": "scene",
         "integrator": {"type": "path", "max_depth": 8},
         "sky": {"type": "constant", "radiance": {"type": "uniform", "value": 1.0}},
-        "ball": {"type": "sphere", "center": [0.0, 0.0, 0.0], "radius": 0.5,
-                 "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": 0.5}}},
+        "ball": {
+            "type": "sphere",
+            "center": [0.0, 0.0, 0.0],
+            "radius": 0.5,
+            "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": 0.5}},
+        },
     }
 
 
@@ -192,27 +251,45 @@ class Builtin:
 
 
 BUILTINS = {
-    "cornell_box": Builtin("cornell_box", "Mitsuba's Cornell box (mitsuba.cornell_box()): 2 m box, area light "
-                           "(RGB radiance 18.4, 14.0, 6.75 upsampled × D65), path tracer max_depth 8",
-                           _cornell_box, {"origin": [0.0, 0.0, 3.9], "target": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0]},
-                           39.3077),
-    "textured_plane": Builtin("textured_plane", _textured_plane.__doc__.split("\n")[0] + " 8 × 8 checkerboard "
-                              "chart (0.9 / 0.1 W·sr⁻¹·m⁻²·nm⁻¹), the analytic checkerboard scene in 3-D",
-                              _textured_plane, {"origin": [0.0, 0.0, 1.0], "target": [0.0, 0.0, 0.0],
-                                                "up": [0.0, 1.0, 0.0]}, 53.13),
-    "sphere_envmap": Builtin("sphere_envmap", "diffuse sphere (r = 0.5 m, reflectance 0.5) under a uniform "
-                             "environment of 1 W·sr⁻¹·m⁻²·nm⁻¹: sphere radiance exactly 0.5, background 1",
-                             _sphere_envmap, {"origin": [0.0, 0.0, 3.0], "target": [0.0, 0.0, 0.0],
-                                              "up": [0.0, 1.0, 0.0]}, 30.0),
+    "cornell_box": Builtin(
+        "cornell_box",
+        "Mitsuba's Cornell box (mitsuba.cornell_box()): 2 m box, area light "
+        "(RGB radiance 18.4, 14.0, 6.75 upsampled × D65), path tracer max_depth 8",
+        _cornell_box,
+        {"origin": [0.0, 0.0, 3.9], "target": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0]},
+        39.3077,
+    ),
+    "textured_plane": Builtin(
+        "textured_plane",
+        _textured_plane.__doc__.split("\n")[0] + " 8 × 8 checkerboard "
+        "chart (0.9 / 0.1 W·sr⁻¹·m⁻²·nm⁻¹), the analytic checkerboard scene in 3-D",
+        _textured_plane,
+        {"origin": [0.0, 0.0, 1.0], "target": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0]},
+        53.13,
+    ),
+    "sphere_envmap": Builtin(
+        "sphere_envmap",
+        "diffuse sphere (r = 0.5 m, reflectance 0.5) under a uniform "
+        "environment of 1 W·sr⁻¹·m⁻²·nm⁻¹: sphere radiance exactly 0.5, background 1",
+        _sphere_envmap,
+        {"origin": [0.0, 0.0, 3.0], "target": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0]},
+        30.0,
+    ),
 }
 
 
 def builtin_entry(name: str) -> dict:
     """A built-in scene as listed by GET /v1/scenes: description, default camera, framing, the dictionary."""
     b = BUILTINS[name]
-    return {"name": b.name, "description": b.description, "camera": b.camera, "framed_fov_deg": b.fov_deg,
-            "units": {"length": "m", "spectral_radiance": "W·sr⁻¹·m⁻²·nm⁻¹"},
-            "scene": {"kind": "mitsuba", "builtin": b.name}, "scene_dict": b.make()}
+    return {
+        "name": b.name,
+        "description": b.description,
+        "camera": b.camera,
+        "framed_fov_deg": b.fov_deg,
+        "units": {"length": "m", "spectral_radiance": "W·sr⁻¹·m⁻²·nm⁻¹"},
+        "scene": {"kind": "mitsuba", "builtin": b.name},
+        "scene_dict": b.make(),
+    }
 
 
 # ---------------------------------------------------------------- transforms (numpy, Mitsuba's conventions)
@@ -226,9 +303,11 @@ def _rotation(axis, angle_deg) -> np.ndarray:
     c, s = math.cos(t), math.sin(t)
     C = 1 - c
     m = np.eye(4)
-    m[:3, :3] = [[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-                 [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-                 [z * x * C - y * s, z * y * C + x * s, c + z * z * C]]
+    m[:3, :3] = [
+        [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+        [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+        [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
+    ]
     return m
 
 
@@ -254,7 +333,7 @@ def transform_matrix(node: dict) -> np.ndarray:
         return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4)
     m = np.eye(4)
     for op in node.get("ops", []):
-        (kind, arg), = op.items()
+        ((kind, arg),) = op.items()
         if kind == "translate":
             step = np.eye(4)
             step[:3, 3] = arg
@@ -275,9 +354,9 @@ def transform_matrix(node: dict) -> np.ndarray:
 class Checked:
     """A checked canonical description: what loading needs and what the plan reports."""
 
-    desc: dict                       # canonical, with sensors removed and the integrator set
-    sensor_pose: dict | None         # origin/target/up of the description's first sensor
-    assets: dict = field(default_factory=dict)   # reference -> [(field, plugin type), ...]
+    desc: dict  # canonical, with sensors removed and the integrator set
+    sensor_pose: dict | None  # origin/target/up of the description's first sensor
+    assets: dict = field(default_factory=dict)  # reference -> [(field, plugin type), ...]
     uses_rgb: bool = False
     integrator: dict = field(default_factory=dict)
 
@@ -309,12 +388,18 @@ class _Checker:
             self.fail(path, f"string longer than {MAX_STRING} characters", limit=True)
         if key == "filename":
             if not assets.is_reference(v):
-                self.fail(path, f"{v[:80]!r} is not an allowed asset: files may only be named as \"asset:<id>\" "
-                                "(POST /v1/assets) or \"builtin:<name>\"; file names, paths and URLs are refused")
+                self.fail(
+                    path,
+                    f'{v[:80]!r} is not an allowed asset: files may only be named as "asset:<id>" '
+                    '(POST /v1/assets) or "builtin:<name>"; file names, paths and URLs are refused',
+                )
             self.assets.setdefault(v, []).append((".".join([self.prefix] + [str(p) for p in path]), plugin))
         elif PATHLIKE_RE.search(v):
-            self.fail(path, f"string {v[:80]!r} looks like a path or reference (/, \\, .., ~, :, $, %): only a "
-                            "'filename' may name a file, and only as a service asset")
+            self.fail(
+                path,
+                f"string {v[:80]!r} looks like a path or reference (/, \\, .., ~, :, $, %): only a "
+                "'filename' may name a file, and only as a service asset",
+            )
 
     def numbers(self, path, v, nested=1):
         if len(v) > MAX_LIST:
@@ -352,37 +437,55 @@ class _Checker:
                 self.fail(path + ["matrix"], "a transform matrix has 16 numbers (4 × 4, rows)")
             return
         if keys != {"ops"} or not isinstance(node["ops"], list):
-            self.fail(path, "a transform is {\"type\": \"transform\", \"ops\": [...]} or {\"type\": \"transform\", "
-                            "\"matrix\": [[4 × 4]]}")
+            self.fail(
+                path, 'a transform is {"type": "transform", "ops": [...]} or {"type": "transform", "matrix": [[4 × 4]]}'
+            )
         if len(node["ops"]) > 64:
             self.fail(path + ["ops"], "at most 64 transform operations", limit=True)
         for i, op in enumerate(node["ops"]):
             p = path + ["ops", i]
             self.count(p)
             if not isinstance(op, dict) or len(op) != 1 or next(iter(op)) not in TRANSFORM_OPS:
-                self.fail(p, f"each op is one of {', '.join(TRANSFORM_OPS)}: {{\"translate\": [x, y, z]}}")
-            (kind, arg), = op.items()
+                self.fail(p, f'each op is one of {", ".join(TRANSFORM_OPS)}: {{"translate": [x, y, z]}}')
+            ((kind, arg),) = op.items()
             if kind in ("translate",):
                 ok = isinstance(arg, list) and len(arg) == 3 and all(_number_ok(x) for x in arg)
             elif kind == "scale":
                 ok = _number_ok(arg) or (isinstance(arg, list) and len(arg) == 3 and all(_number_ok(x) for x in arg))
             elif kind == "rotate":
-                ok = (isinstance(arg, dict) and set(arg) == {"axis", "angle"} and _number_ok(arg["angle"])
-                      and isinstance(arg["axis"], list) and len(arg["axis"]) == 3
-                      and all(_number_ok(x) for x in arg["axis"]) and any(arg["axis"]))
+                ok = (
+                    isinstance(arg, dict)
+                    and set(arg) == {"axis", "angle"}
+                    and _number_ok(arg["angle"])
+                    and isinstance(arg["axis"], list)
+                    and len(arg["axis"]) == 3
+                    and all(_number_ok(x) for x in arg["axis"])
+                    and any(arg["axis"])
+                )
             elif kind == "matrix":
                 ok = isinstance(arg, list) and np.asarray(arg, dtype=object).size == 16
                 if ok:
                     self.numbers(p + [kind], arg)
             else:
-                ok = (isinstance(arg, dict) and {"origin", "target"} <= set(arg) <= {"origin", "target", "up"}
-                      and all(isinstance(arg[k], list) and len(arg[k]) == 3 and all(_number_ok(x) for x in arg[k])
-                              for k in arg))
+                ok = (
+                    isinstance(arg, dict)
+                    and {"origin", "target"} <= set(arg) <= {"origin", "target", "up"}
+                    and all(
+                        isinstance(arg[k], list) and len(arg[k]) == 3 and all(_number_ok(x) for x in arg[k])
+                        for k in arg
+                    )
+                )
             if not ok:
-                self.fail(p + [kind], {"translate": "[x, y, z] metres", "scale": "a number or [sx, sy, sz]",
-                                       "rotate": "{\"axis\": [x, y, z] (non-zero), \"angle\": degrees}",
-                                       "matrix": "16 numbers (4 × 4, rows)",
-                                       "lookat": "{\"origin\": [..], \"target\": [..], \"up\": [..]}"}[kind])
+                self.fail(
+                    p + [kind],
+                    {
+                        "translate": "[x, y, z] metres",
+                        "scale": "a number or [sx, sy, sz]",
+                        "rotate": '{"axis": [x, y, z] (non-zero), "angle": degrees}',
+                        "matrix": "16 numbers (4 × 4, rows)",
+                        "lookat": '{"origin": [..], "target": [..], "up": [..]}',
+                    }[kind],
+                )
         try:
             m = transform_matrix(node)
         except ValueError as exc:
@@ -393,35 +496,45 @@ class _Checker:
     def obj(self, path, node, inside=None):
         t = node.get("type")
         if not isinstance(t, str):
-            self.fail(path + ["type"], "every object needs a \"type\" (a Mitsuba plugin name)")
+            self.fail(path + ["type"], 'every object needs a "type" (a Mitsuba plugin name)')
         if t == "scene" and path:
             self.fail(path + ["type"], "a scene may not be nested")
         if t == "transform":
             return self.transform(path, node)
         if t == "ref":
             if set(node) - {"type", "id"} or not isinstance(node.get("id"), str) or not KEY_RE.match(node["id"]):
-                self.fail(path, "a reference is {\"type\": \"ref\", \"id\": name}")
+                self.fail(path, 'a reference is {"type": "ref", "id": name}')
             return
         if t == "rgb":
             v = node.get("value")
             if set(node) - {"type", "value"} or not (
-                    _number_ok(v) or (isinstance(v, list) and len(v) == 3 and all(_number_ok(x) for x in v))):
-                self.fail(path, "rgb is {\"type\": \"rgb\", \"value\": [r, g, b]}")
+                _number_ok(v) or (isinstance(v, list) and len(v) == 3 and all(_number_ok(x) for x in v))
+            ):
+                self.fail(path, 'rgb is {"type": "rgb", "value": [r, g, b]}')
             self.uses_rgb = True
             return
         if t == "spectrum":
             keys = set(node) - {"type"}
             if keys == {"filename"}:
                 self.count(path + ["filename"])
-                return self.string(path + ["filename"], "filename", node["filename"], "spectrum") if isinstance(
-                    node["filename"], str) else self.fail(path + ["filename"], "a file name is a string")
+                return (
+                    self.string(path + ["filename"], "filename", node["filename"], "spectrum")
+                    if isinstance(node["filename"], str)
+                    else self.fail(path + ["filename"], "a file name is a string")
+                )
             v = node.get("value")
-            ok = keys == {"value"} and (_number_ok(v) or (
-                isinstance(v, list) and 2 <= len(v) <= MAX_LIST and all(
-                    isinstance(p, list) and len(p) == 2 and all(_number_ok(x) for x in p) for p in v)))
+            ok = keys == {"value"} and (
+                _number_ok(v)
+                or (
+                    isinstance(v, list)
+                    and 2 <= len(v) <= MAX_LIST
+                    and all(isinstance(p, list) and len(p) == 2 and all(_number_ok(x) for x in p) for p in v)
+                )
+            )
             if not ok:
-                self.fail(path, "spectrum is {\"type\": \"spectrum\", \"value\": v or [[λ nm, v], ...]} "
-                                "(or \"filename\": an asset)")
+                self.fail(
+                    path, 'spectrum is {"type": "spectrum", "value": v or [[λ nm, v], ...]} (or "filename": an asset)'
+                )
             if isinstance(v, list):
                 wl = [p[0] for p in v]
                 if any(b <= a for a, b in zip(wl, wl[1:])):
@@ -432,8 +545,11 @@ class _Checker:
         elif t in TYPE_CATEGORY:
             category = TYPE_CATEGORY[t]
         else:
-            self.fail(path + ["type"], f"unknown or disallowed plugin type {t[:64]!r}; allowed: "
-                                       + "; ".join(f"{c}: {', '.join(sorted(ts))}" for c, ts in PLUGINS.items()))
+            self.fail(
+                path + ["type"],
+                f"unknown or disallowed plugin type {t[:64]!r}; allowed: "
+                + "; ".join(f"{c}: {', '.join(sorted(ts))}" for c, ts in PLUGINS.items()),
+            )
         if category in SENSOR_ONLY and inside not in PLUGINS["sensor"]:
             self.fail(path + ["type"], f"a {category} is only accepted inside a sensor (and is not used)")
         if category in ("sensor", "integrator") and len(path) != 1:
@@ -441,18 +557,22 @@ class _Checker:
         if "filename" in node and t not in FILE_PLUGINS:
             self.fail(path + ["filename"], f"plugin {t!r} takes no filename")
         if t in ("obj", "ply", "bitmap", "envmap") and "filename" not in node:
-            self.fail(path + ["filename"], f"plugin {t!r} needs a filename (an asset: \"asset:<id>\")")
+            self.fail(path + ["filename"], f'plugin {t!r} needs a filename (an asset: "asset:<id>")')
         if category == "integrator":
             md = node.get("max_depth", 8)
             if not (isinstance(md, int) and not isinstance(md, bool) and 1 <= md <= MAX_PATH_DEPTH):
-                self.fail(path + ["max_depth"], f"max_depth must be an integer in 1..{MAX_PATH_DEPTH} "
-                                                "(unbounded paths are refused)")
+                self.fail(
+                    path + ["max_depth"],
+                    f"max_depth must be an integer in 1..{MAX_PATH_DEPTH} (unbounded paths are refused)",
+                )
         for k, v in node.items():
             if k == "type":
                 continue
             if not isinstance(k, str) or not KEY_RE.match(k):
-                self.fail(path + [str(k)[:64]], "property and object names are letters, digits, _ . - "
-                                                "(at most 64, starting with a letter or _)")
+                self.fail(
+                    path + [str(k)[:64]],
+                    "property and object names are letters, digits, _ . - (at most 64, starting with a letter or _)",
+                )
             if k == "id":
                 self.fail(path + [k], "ids are the keys of top-level objects; nested objects cannot carry one")
             self.value(path + [k], k, v, t)
@@ -468,7 +588,7 @@ def check_description(desc, prefix: str, max_depth: int | None = None) -> Checke
     if not isinstance(desc, dict):
         raise InputError(prefix, "a scene dictionary is a JSON object")
     if desc.get("type") != "scene":
-        raise InputError(prefix + ".type", "the top-level object must have \"type\": \"scene\"")
+        raise InputError(prefix + ".type", 'the top-level object must have "type": "scene"')
     ch = _Checker(prefix)
     ch.obj([], desc)
     out = {}
@@ -494,13 +614,24 @@ def check_description(desc, prefix: str, max_depth: int | None = None) -> Checke
     if max_depth is not None:
         integ["max_depth"] = int(max_depth)
     out["integrator"] = integ
-    return Checked(desc=out, sensor_pose=pose, assets=ch.assets, uses_rgb=ch.uses_rgb,
-                   integrator=integ)
+    return Checked(desc=out, sensor_pose=pose, assets=ch.assets, uses_rgb=ch.uses_rgb, integrator=integ)
 
 
 # ---------------------------------------------------------------- XML (expat, hardened) → dictionary form
-OBJECT_TAGS = {"shape", "bsdf", "emitter", "texture", "integrator", "sensor", "medium", "phase", "film", "rfilter",
-               "sampler", "volume"}
+OBJECT_TAGS = {
+    "shape",
+    "bsdf",
+    "emitter",
+    "texture",
+    "integrator",
+    "sensor",
+    "medium",
+    "phase",
+    "film",
+    "rfilter",
+    "sampler",
+    "volume",
+}
 
 
 class _XNode:
@@ -595,6 +726,7 @@ def xml_to_dict(text: str, field: str = "scene.xml") -> dict:
             if m.group(1) not in defaults:
                 raise InputError(where, f"undefined parameter ${m.group(1)} (declare it with <default>)")
             return defaults[m.group(1)]
+
         return re.sub(r"\$([A-Za-z_][A-Za-z0-9_]*)", rep, v)
 
     def attr(node, name, where, default=None):
@@ -729,8 +861,14 @@ _RENDERER: Renderer | None = None
 _RENDERER_LOCK = threading.Lock()
 MI_LOCK = threading.RLock()  # Mitsuba and Dr.Jit calls, one at a time (Dr.Jit threads inside each)
 
-_LLVM_GLOBS = ("/usr/lib/*/libLLVM.so.19*", "/usr/lib/*/libLLVM-19.so*", "/usr/lib/llvm-19/lib/libLLVM*.so*",
-               "/usr/lib64/libLLVM.so.19*", "/usr/lib64/libLLVM-19.so*", "/usr/local/lib/libLLVM*19*.so*")
+_LLVM_GLOBS = (
+    "/usr/lib/*/libLLVM.so.19*",
+    "/usr/lib/*/libLLVM-19.so*",
+    "/usr/lib/llvm-19/lib/libLLVM*.so*",
+    "/usr/lib64/libLLVM.so.19*",
+    "/usr/lib64/libLLVM-19.so*",
+    "/usr/local/lib/libLLVM*19*.so*",
+)
 
 
 def find_llvm19() -> str | None:
@@ -745,8 +883,10 @@ def find_llvm19() -> str | None:
     return None
 
 
-_PROBE = ("import mitsuba as mi, drjit as dr\nmi.set_variant('llvm_ad_spectral')\n"
-          "x = dr.arange(mi.Float, 100)\nprint('OK', dr.sum(x * x))\n")
+_PROBE = (
+    "import mitsuba as mi, drjit as dr\nmi.set_variant('llvm_ad_spectral')\n"
+    "x = dr.arange(mi.Float, 100)\nprint('OK', dr.sum(x * x))\n"
+)
 
 
 def _probe_llvm(path: str) -> tuple[bool, str]:
@@ -777,8 +917,13 @@ def renderer() -> Renderer:
         elif forced in ("auto", LLVM_VARIANT):
             path = find_llvm19()
             if path is None:
-                variant, reason = SCALAR_VARIANT, ("fallback: no libLLVM 19 found (install libllvm19 and set "
-                                                   "DRJIT_LIBLLVM_PATH); scalar_spectral is much slower")
+                variant, reason = (
+                    SCALAR_VARIANT,
+                    (
+                        "fallback: no libLLVM 19 found (install libllvm19 and set "
+                        "DRJIT_LIBLLVM_PATH); scalar_spectral is much slower"
+                    ),
+                )
             elif forced == LLVM_VARIANT:
                 variant, reason = LLVM_VARIANT, "SENSORIUM_MITSUBA_VARIANT=llvm_ad_spectral"
             else:
@@ -892,9 +1037,12 @@ class LoadedScene:
                     buf = _Batch(B)
                     buf.fill(ln, origins[sel], directions[sel], wavelengths[sel], seeds[sel])
                     sampler.seed(mi.UInt32(buf.seed), B)
-                    ray = mi.Ray3f(mi.Point3f(*(mi.Float(buf.o[j]) for j in range(3))),
-                                   mi.Vector3f(*(mi.Float(buf.d[j]) for j in range(3))), 0.0,
-                                   mi.Spectrum(*(mi.Float(buf.w[j]) for j in range(WAVELENGTHS_PER_RAY))))
+                    ray = mi.Ray3f(
+                        mi.Point3f(*(mi.Float(buf.o[j]) for j in range(3))),
+                        mi.Vector3f(*(mi.Float(buf.d[j]) for j in range(3))),
+                        0.0,
+                        mi.Spectrum(*(mi.Float(buf.w[j]) for j in range(WAVELENGTHS_PER_RAY))),
+                    )
                     L, _, _ = integ.sample(self.scene, sampler, ray, None, mi.Bool(buf.active))
                     out[sel] = np.asarray(L, dtype=np.float64)[:, ln].T
                     calls += 1
@@ -912,7 +1060,7 @@ def _aligned(shape, dtype) -> np.ndarray:
     nbytes = int(np.prod(shape)) * dtype.itemsize
     raw = np.zeros(nbytes + 64, dtype=np.uint8)
     off = (-raw.ctypes.data) % 64
-    return raw[off:off + nbytes].view(dtype).reshape(shape)
+    return raw[off : off + nbytes].view(dtype).reshape(shape)
 
 
 class _Batch:
@@ -935,13 +1083,12 @@ class _Batch:
         self.active[lanes] = True
 
 
-_CACHE: "OrderedDict[str, LoadedScene]" = OrderedDict()
+_CACHE: OrderedDict[str, LoadedScene] = OrderedDict()
 _CACHE_LOCK = threading.Lock()
 
 
 def canonical_key(desc: dict, variant: str) -> str:
-    text = json.dumps({"scene": desc, "variant": variant}, sort_keys=True, separators=(",", ":"),
-                      allow_nan=False)
+    text = json.dumps({"scene": desc, "variant": variant}, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -969,8 +1116,9 @@ def load(checked: Checked, field: str) -> tuple[LoadedScene, bool]:
             where = f"{field}.{m.group(1)}" if m and field.endswith("scene_dict") else field
             raise InputError(where, f"Mitsuba could not load the scene: {msg}") from None
         emitters = len(scene.emitters())
-    loaded = LoadedScene(key=key, scene=scene, variant=r.variant, emitters=emitters,
-                         load_s=time.perf_counter() - t0, checked=checked)
+    loaded = LoadedScene(
+        key=key, scene=scene, variant=r.variant, emitters=emitters, load_s=time.perf_counter() - t0, checked=checked
+    )
     with _CACHE_LOCK:
         _CACHE[key] = loaded
         while len(_CACHE) > max(1, _env_int("SENSORIUM_MITSUBA_CACHE", 4)):
@@ -1050,7 +1198,7 @@ class RayScene:
             n = 4096
             i = np.arange(n) + 0.5
             z = 1 - 2 * i / n
-            phi = math.pi * (1 + 5 ** 0.5) * i
+            phi = math.pi * (1 + 5**0.5) * i
             r = np.sqrt(1 - z * z)
             d = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
             o = np.broadcast_to(np.asarray(self.camera.origin, dtype=np.float64), d.shape)
@@ -1070,8 +1218,10 @@ class RayScene:
     def warnings(self) -> list[str]:
         out = []
         if self.loaded.emitters == 0:
-            out.append("the 3-D scene has no emitter: nothing emits light, so the capture is black (add an "
-                       "emitter: area on a shape, point, spot, directional, constant or envmap)")
+            out.append(
+                "the 3-D scene has no emitter: nothing emits light, so the capture is black (add an "
+                "emitter: area on a shape, point, spot, directional, constant or envmap)"
+            )
         if self.non_finite:
             out.append(f"{self.non_finite} rays returned non-finite radiance from Mitsuba and were counted as 0")
         return out
@@ -1081,18 +1231,26 @@ class RayScene:
         plan["renderer"] = self.describe()
         lo = min(q.support_nm[0] for q in responses)
         hi = max(q.support_nm[1] for q in responses)
-        plan["notes"].append("3-D scene: the sensor's own rays (aperture point, pupil point, 4 hero wavelengths) "
-                             "are traced by Mitsuba's integrator; Mitsuba's camera, film and filter are not used")
-        plan["notes"].append("the optics' scene_distance_m and magnification do not apply to a 3-D scene: the "
-                             "field of view is 2·atan(half sensor size / image distance) and rays go to whatever "
-                             "they hit")
+        plan["notes"].append(
+            "3-D scene: the sensor's own rays (aperture point, pupil point, 4 hero wavelengths) "
+            "are traced by Mitsuba's integrator; Mitsuba's camera, film and filter are not used"
+        )
+        plan["notes"].append(
+            "the optics' scene_distance_m and magnification do not apply to a 3-D scene: the "
+            "field of view is 2·atan(half sensor size / image distance) and rays go to whatever "
+            "they hit"
+        )
         if lo < 360.0 or hi > 830.0:
-            plan["notes"].append(f"the sensitivity reaches {lo:g}–{hi:g} nm; Mitsuba's spectra are defined over "
-                                 "360–830 nm (tables are 0 outside their range, RGB upsampling extrapolates)")
+            plan["notes"].append(
+                f"the sensitivity reaches {lo:g}–{hi:g} nm; Mitsuba's spectra are defined over "
+                "360–830 nm (tables are 0 outside their range, RGB upsampling extrapolates)"
+            )
         if self.loaded.checked.uses_rgb:
-            plan["notes"].append("the scene gives colours as RGB: Mitsuba upsamples them to spectra (Jakob & "
-                                 "Hanika 2019; emitters × D65), so their spectral radiance is Mitsuba's, not a "
-                                 "measured one")
+            plan["notes"].append(
+                "the scene gives colours as RGB: Mitsuba upsamples them to spectra (Jakob & "
+                "Hanika 2019; emitters × D65), so their spectral radiance is Mitsuba's, not a "
+                "measured one"
+            )
         warnings = self.warnings()
         if warnings:
             plan["warnings"] = warnings
@@ -1103,14 +1261,27 @@ class RayScene:
         r = renderer()
         c = self.loaded.checked
         return {
-            "engine": "mitsuba", "version": r.version, "variant": r.variant, "variant_reason": r.reason,
-            "scene": self.source, "scene_hash": self.loaded.key, "cache": "hit" if self.cache_hit else "miss",
-            "load_s": self.loaded.load_s, "integrator": c.integrator, "emitters": self.loaded.emitters,
-            "camera": {"origin": list(self.camera.origin), "target": list(self.camera.target),
-                       "up": list(self.camera.up), "source": self.camera_source},
-            "rays_traced": self.rays, "mitsuba_calls": self.batches,
+            "engine": "mitsuba",
+            "version": r.version,
+            "variant": r.variant,
+            "variant_reason": r.reason,
+            "scene": self.source,
+            "scene_hash": self.loaded.key,
+            "cache": "hit" if self.cache_hit else "miss",
+            "load_s": self.loaded.load_s,
+            "integrator": c.integrator,
+            "emitters": self.loaded.emitters,
+            "camera": {
+                "origin": list(self.camera.origin),
+                "target": list(self.camera.target),
+                "up": list(self.camera.up),
+                "source": self.camera_source,
+            },
+            "rays_traced": self.rays,
+            "mitsuba_calls": self.batches,
             "batch_rays": batch_rays() if r.variant == LLVM_VARIANT else 1,
-            "trace_s": self.trace_s, "wavelengths_per_ray": WAVELENGTHS_PER_RAY,
+            "trace_s": self.trace_s,
+            "wavelengths_per_ray": WAVELENGTHS_PER_RAY,
             "units": {"length": "m", "spectral_radiance": self.units},
         }
 
@@ -1140,8 +1311,9 @@ def build_ray_scene(spec, camera=None) -> RayScene:
         p = checked.sensor_pose
         pose, camera_source = CameraPose(tuple(p["origin"]), tuple(p["target"]), tuple(p["up"])), "scene sensor"
     else:
-        raise InputError("camera", "give camera {origin, target, up} (metres): the scene has no sensor to take "
-                                   "the pose from")
+        raise InputError(
+            "camera", "give camera {origin, target, up} (metres): the scene has no sensor to take the pose from"
+        )
     try:
         pose.basis()
     except ValueError as exc:
@@ -1154,8 +1326,11 @@ def check_request(req, n_sites: int) -> None:
     """Refuse what a 3-D capture cannot do, before loading anything: contact optics (no rays), the exact
     method, and more rays than the scalar fallback allows (``SENSORIUM_MITSUBA_SCALAR_MAX_RAYS``)."""
     if req.optics is None:
-        raise InputError("optics", "a 3-D scene needs optics to generate rays: pinhole or thin_lens "
-                                   "(optics null means contact imaging, which has no rays)")
+        raise InputError(
+            "optics",
+            "a 3-D scene needs optics to generate rays: pinhole or thin_lens "
+            "(optics null means contact imaging, which has no rays)",
+        )
     if req.sampling.method == "exact":
         raise InputError("sampling.method", "no closed form for a 3-D scene: use auto or monte_carlo")
     r = renderer()
@@ -1164,6 +1339,8 @@ def check_request(req, n_sites: int) -> None:
         if req.sampling.target_rel_error:
             spp = max(spp, req.sampling.max_samples_per_pixel)
         if n_sites * spp > scalar_max_rays():
-            raise LimitError("sampling.samples_per_pixel",
-                             f"{n_sites} photosites × {spp} samples = {n_sites * spp} rays exceed the "
-                             f"{scalar_max_rays()} rays allowed in the scalar_spectral fallback ({r.reason})")
+            raise LimitError(
+                "sampling.samples_per_pixel",
+                f"{n_sites} photosites × {spp} samples = {n_sites * spp} rays exceed the "
+                f"{scalar_max_rays()} rays allowed in the scalar_spectral fallback ({r.reason})",
+            )
