@@ -1,26 +1,39 @@
-# Sensorium service image: slim Python, non-root, health-checked.
-FROM python:3.11-slim
+# Sensorium service image: slim Python on Debian bookworm, non-root, health-checked.
+# Build: docker build -t sensorium .    Run: docker run -p 8000:8000 sensorium
+FROM python:3.11-slim-bookworm
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
-    PIP_NO_CACHE_DIR=1
+    PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1
 
 RUN useradd --create-home --uid 10001 sensorium
 WORKDIR /app
 
-# LLVM 19 for Mitsuba's llvm_ad_spectral variant (3-D scenes); without it the service falls back to scalar_spectral
+# LLVM 19 for Mitsuba's llvm_ad_spectral variant (3-D scenes; without it the service falls back to
+# scalar_spectral) and libatomic1, which Dr.Jit needs and the slim image lacks
 RUN apt-get update \
- && apt-get install -y --no-install-recommends libllvm19 \
+ && apt-get install -y --no-install-recommends libllvm19 libatomic1 \
  && rm -rf /var/lib/apt/lists/* \
  && ln -s "$(ls /usr/lib/*/libLLVM.so.19* | head -n 1)" /usr/local/lib/libLLVM-19-drjit.so
 ENV DRJIT_LIBLLVM_PATH=/usr/local/lib/libLLVM-19-drjit.so
 
-COPY pyproject.toml README.md ./
+# Dependencies in their own layer, from pyproject.toml alone: editing the source does not reinstall them.
+# The requirements ([build-system] requires and [project] dependencies) are read from pyproject.toml.
+COPY pyproject.toml ./
+RUN python -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb')); \
+print('\n'.join(p['build-system']['requires'] + p['project']['dependencies']))" > /tmp/requirements.txt \
+ && pip install -r /tmp/requirements.txt \
+ && rm /tmp/requirements.txt
+
+# The package itself (no dependency resolution, no download: everything it needs is installed above)
+COPY README.md LICENSE ./
 COPY service ./service
 COPY sensor_models ./sensor_models
 COPY display_models ./display_models
 COPY api ./api
-RUN pip install .
+RUN pip install --no-deps --no-build-isolation . \
+ && rm -rf build ./*.egg-info
 
 USER sensorium
 ENV SENSORIUM_ASSET_DIR=/home/sensorium/assets

@@ -1,4 +1,5 @@
-"""The FastAPI application factory."""
+"""The FastAPI application factory: the routers, the error mapping, the request-body limit and the slots
+bounding the simulations that run at once (``app.state.slots``), with the limits in ``app.state.limits``."""
 
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ from .routers import analysis as analysis_router
 from .routers import filters as filters_router
 from .routers import health, retina, scenes, sensors, simulate
 from .routers import sampling as sampling_router
+
+__all__ = ["BodyLimit", "app", "create_app"]
 
 
 class BodyLimit:

@@ -13,14 +13,21 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from service.app.validation import field_error
 from service.engine.errors import InputError
 
+__all__ = ["error_body", "install"]
+
 log = logging.getLogger("sensorium.api")
 
 
 def error_body(error: str, items) -> dict:
+    """The error body: ``error`` (invalid_request, too_large, http_error or internal_error) and one
+    ``{"field", "message"}`` per (field, message) of ``items``."""
     return {"error": error, "detail": [{"field": f, "message": m} for f, m in items]}
 
 
 def install(app: FastAPI) -> None:
+    """Map request validation errors (422), :class:`InputError` (its status: 422 or 413), HTTP errors
+    (their status) and anything else (500, logged with an id) to error bodies."""
+
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):
         items = []

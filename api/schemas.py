@@ -1,10 +1,30 @@
-"""Response schemas (for OpenAPI and clients).  Request schemas are the engine's specs."""
+"""Response schemas of captures, displays, cone mosaics, errors and health (for OpenAPI and clients).
+
+Request schemas are the application layer's specs (:mod:`service.app.requests`), re-exported here.  The
+routers return the bytes the application layer encoded; these models document them.
+"""
 
 from __future__ import annotations
 
 from pydantic import BaseModel, Field
 
-from service.app.requests import CaptureRequest, DisplayRequest  # noqa: F401  (re-exported for the routers)
+from service.app.requests import CaptureRequest, DisplayRequest, MosaicRequest
+
+__all__ = [
+    "CaptureRequest",
+    "CaptureResponse",
+    "DimensionModel",
+    "DisplayRequest",
+    "DisplayResponse",
+    "ErrorResponse",
+    "FieldError",
+    "HealthResponse",
+    "MosaicCones",
+    "MosaicRequest",
+    "MosaicResponse",
+    "MosaicSpectrum",
+    "PlanModel",
+]
 
 
 class DimensionModel(BaseModel):
@@ -66,6 +86,29 @@ class DisplayResponse(BaseModel):
     timing_s: float
     timings_s: dict[str, float]
     estimated_rmse: float | None
+
+
+class MosaicCones(BaseModel):
+    x_m: list[float] = Field(description="cone centres, metres on the retina")
+    y_m: list[float] = Field(description="cone centres, metres on the retina")
+    type: list[str] = Field(description="L, M or S")
+    aperture_diameter_m: list[float] = Field(description="metres")
+
+
+class MosaicSpectrum(BaseModel):
+    frequencies_cycles_per_mm: list[float] = Field(description="ring radii, cycles per mm on the retina")
+    radial_mean: list[float] = Field(description="mean periodogram of the cone positions per ring (ring 0 = DC)")
+    f_max: int = Field(description="highest frequency, cycles per mosaic extent")
+    extent_mm: float = Field(description="side of the square the positions were mapped into, mm on the retina")
+
+
+class MosaicResponse(BaseModel):
+    count: int = Field(description="cones in the mosaic")
+    L: int
+    M: int
+    S: int
+    cones: MosaicCones
+    spectrum: MosaicSpectrum
 
 
 class FieldError(BaseModel):

@@ -4,7 +4,19 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from sensor_models.spec import CCDSensor, CharacterizationRequest  # noqa: F401  (re-exported for the router)
+from sensor_models.spec import CCDSensor, CharacterizationRequest
+
+__all__ = [
+    "ChannelFigures",
+    "ChannelResult",
+    "CharacterizationRequest",
+    "CharacterizationResponse",
+    "DarkSeries",
+    "PhotonTransfer",
+    "PresetDerived",
+    "SensorList",
+    "SensorPreset",
+]
 
 
 class PresetDerived(BaseModel):

@@ -1,6 +1,6 @@
-"""3-D scenes (issue 8): our capture of the Cornell box against Mitsuba's own renderer.
+"""3-D scenes: our capture of the Cornell box against Mitsuba's own renderer.
 
-The same scene (service.scenes3d.mitsuba_scene BUILTINS["cornell_box"], i.e. mitsuba.cornell_box()), the same
+The same scene (service.scenes3d.builtin_scenes BUILTINS["cornell_box"], i.e. mitsuba.cornell_box()), the same
 camera (origin (0, 0, 3.9), 40° horizontal field) and the same spectral band: the CCD's default
 sensitivity Q(λ) (constant 0.6 over 400–700 nm), as a photon-weighted band Q·λ/∫Q·λ.
 
@@ -32,7 +32,11 @@ import numpy as np
 from _common import HERE, ROOT, LoadMonitor, environment_lines, load_line, md_table, wait_for_quiet
 
 from service import capture
-from service.scenes3d import mitsuba_scene as ms
+from service.app.settings import get_settings
+from service.scenes3d.builtin_scenes import BUILTINS
+from service.scenes3d.checking import check_description
+from service.scenes3d.loading import to_mitsuba
+from service.scenes3d.renderer import MI_LOCK, active_mitsuba, batch_rays, renderer
 
 PITCH = 5e-6
 FOV = 40.0
@@ -57,16 +61,16 @@ def cos4(n: int, sub: int = 4) -> np.ndarray:
     return ((f * f / (x * x + y * y + f * f)) ** 2).mean(axis=(2, 3))
 
 
-def mitsuba_scene(n: int):
+def reference_scene(n: int):
     from sensor_models.spec import CCDSensor
     from service.app.build import build_ccd
 
-    mi = ms._mi()
+    mi = active_mitsuba()
     q = build_ccd(CCDSensor.model_validate({"kind": "ccd"})).quantum_efficiency_curves()[0]
     wl = np.linspace(q.support_nm[0] + 1e-6, q.support_nm[1] - 1e-6, 301)
     band = q(wl) * wl
     band /= np.trapezoid(band, wl)
-    d = ms._to_mitsuba(mi, ms.check_description(ms.BUILTINS["cornell_box"].make(), "x").desc, {})
+    d = to_mitsuba(mi, check_description(BUILTINS["cornell_box"].make(), "x").desc, {})
     d["sensor"] = {
         "type": "perspective",
         "fov": FOV,
@@ -81,12 +85,12 @@ def mitsuba_scene(n: int):
         },
         "sampler": {"type": "independent"},
     }
-    with ms.MI_LOCK:
+    with MI_LOCK:
         return mi, mi.load_dict(d)
 
 
 def render(mi, scene, spp: int, seed: int) -> np.ndarray:
-    with ms.MI_LOCK:
+    with MI_LOCK:
         return np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float64)[..., 0]
 
 
@@ -114,13 +118,14 @@ def main() -> None:
     n, ref_spp, spps = (128, 256, (4, 16)) if args.quick else (256, 1024, (4, 16, 64))
     before = wait_for_quiet()
     mon = LoadMonitor()
-    r0 = ms.renderer()
+    get_settings()  # reading the settings configures the 3-D scene layer before the renderer is chosen
+    r0 = renderer()
     print(f"variant {r0.variant} ({r0.reason}); {n} × {n}, reference {ref_spp} spp", flush=True)
 
     t0 = time.perf_counter()
     capture(request(n, 1))
     first = time.perf_counter() - t0  # scene load + kernel compile + 1 spp
-    mi, scene = mitsuba_scene(n)
+    mi, scene = reference_scene(n)
     t0 = time.perf_counter()
     render(mi, scene, 1, 0)
     first_mi = time.perf_counter() - t0
@@ -187,7 +192,7 @@ def main() -> None:
         "(subtracted in quadrature below).",
         "",
         *environment_lines(),
-        f"- mitsuba {r0.version}, variant {r0.variant} ({r0.reason}), batch {ms.batch_rays()} rays",
+        f"- mitsuba {r0.version}, variant {r0.variant} ({r0.reason}), batch {batch_rays()} rays",
         load_line(before, during),
         "",
         "Equal samples per pixel (warm, best of 3). RMSE relative to the mean reference radiance; ours "

@@ -1,4 +1,4 @@
-"""3-D scenes through Mitsuba 3 (service/mitsuba_scene.py): the sensor's own rays, checked against
+"""3-D scenes through Mitsuba 3 (service/scenes3d): the sensor's own rays, checked against
 Mitsuba's own renderer, closed forms, the planar pipeline, and hostile scenes.
 
 Every test runs in whichever variant the service selected (llvm_ad_spectral where LLVM 19 loads, else
@@ -21,11 +21,20 @@ from fastapi.testclient import TestClient
 
 from service import capture
 from service.app.requests import CameraSpec, MitsubaScene
+from service.app.settings import get_settings
 from service.engine.limits import Limits
-from service.scenes3d import mitsuba_scene as ms
+from service.scenes3d.builtin_scenes import BUILTINS
+from service.scenes3d.checking import check_description
+from service.scenes3d.config import overridden
+from service.scenes3d.loading import to_mitsuba
+from service.scenes3d.ray_scene import build_ray_scene
+from service.scenes3d.renderer import LLVM_VARIANT, MI_LOCK, SCALAR_VARIANT, active_mitsuba, batch_rays, renderer
+from service.scenes3d.transforms import transform_matrix
+from service.scenes3d.xml_scene import xml_to_dict
 
 ROOT = Path(__file__).resolve().parent.parent
-SCALAR = ms.renderer().variant == ms.SCALAR_VARIANT
+get_settings()  # reading the settings configures the 3-D scene layer before the renderer is chosen
+SCALAR = renderer().variant == SCALAR_VARIANT
 PITCH = 5e-6
 
 
@@ -34,8 +43,7 @@ def client(tmp_path_factory):
     """The real app, with uploads kept in a fresh directory."""
     from api.app import create_app
 
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SENSORIUM_ASSET_DIR", str(tmp_path_factory.mktemp("assets")))
+    with overridden(asset_dir=str(tmp_path_factory.mktemp("assets"))):
         yield TestClient(create_app(limits=Limits()), raise_server_exceptions=False)
 
 
@@ -75,9 +83,9 @@ def test_cornell_box_agrees_with_mitsubas_own_perspective_render():
     fov = 40.0
     optics = pinhole_for(n, fov)
     r = capture(request({"kind": "mitsuba", "builtin": "cornell_box"}, n, optics, spp, sampling={"replicates": 16}))
-    assert r.plan["renderer"]["variant"] == ms.renderer().variant
+    assert r.plan["renderer"]["variant"] == renderer().variant
 
-    mi = ms._mi()
+    mi = active_mitsuba()
     from sensor_models.spec import CCDSensor
     from service.app.build import build_ccd
 
@@ -85,8 +93,8 @@ def test_cornell_box_agrees_with_mitsubas_own_perspective_render():
     wl = np.linspace(q.support_nm[0] + 1e-6, q.support_nm[1] - 1e-6, 301)
     band = q(wl) * wl
     band /= np.trapezoid(band, wl)
-    checked = ms.check_description(ms.BUILTINS["cornell_box"].make(), "x")
-    d = ms._to_mitsuba(mi, checked.desc, {})
+    checked = check_description(BUILTINS["cornell_box"].make(), "x")
+    d = to_mitsuba(mi, checked.desc, {})
     sub = 4  # Mitsuba renders 4 × 4 sub-pixels per photosite, each weighted by its own mean cos⁴θ
     d["sensor"] = {
         "type": "perspective",
@@ -102,7 +110,7 @@ def test_cornell_box_agrees_with_mitsubas_own_perspective_render():
         },
         "sampler": {"type": "independent"},
     }
-    with ms.MI_LOCK:
+    with MI_LOCK:
         scene = mi.load_dict(d)
         imgs = np.array([np.array(mi.render(scene, spp=mspp // sub**2, seed=s))[..., 0] for s in range(4)])
     c4 = pixel_cos4(n * sub, optics["focal_length_m"], pitch=PITCH / sub)
@@ -137,7 +145,7 @@ def test_sphere_under_uniform_sky_closed_form():
     sky = (r.mean / c4)[outside]
     assert np.all(np.abs(sky - 1) < 5e-3) and abs(sky.mean() - 1) < 5e-4
     # ray by ray: a miss returns exactly 1 at every wavelength, a hit 0.5 on average
-    rs = ms.build_ray_scene(MitsubaScene.model_validate({"kind": "mitsuba", "builtin": "sphere_envmap"}))
+    rs = build_ray_scene(MitsubaScene.model_validate({"kind": "mitsuba", "builtin": "sphere_envmap"}))
     rng = np.random.default_rng(5)
     m = 2048 if SCALAR else 16384
     d = np.column_stack([rng.uniform(-0.3, 0.3, (m, 2)), -np.ones(m)])
@@ -167,7 +175,7 @@ def test_flat_emitter_returns_its_spectral_table_exactly():
         },
     }
     cam = {"origin": [0.0, 0.0, 1.0], "target": [0.0, 0.0, 0.0]}
-    rs = ms.build_ray_scene(MitsubaScene.model_validate(scene), CameraSpec.model_validate(cam))
+    rs = build_ray_scene(MitsubaScene.model_validate(scene), CameraSpec.model_validate(cam))
     rng = np.random.default_rng(3)
     lam = rng.uniform(400.0, 700.0, (64, 4))
     d = np.column_stack([rng.uniform(-0.3, 0.3, (64, 2)), -np.ones(64)])
@@ -245,14 +253,14 @@ def test_no_emitter_warns_and_is_black(client):
 
 
 # ---------------------------------------------------------------- determinism, batching, cache
-def test_same_bytes_under_any_tiling_threads_and_batch_padding(monkeypatch):
+def test_same_bytes_under_any_tiling_threads_and_batch_padding():
     """Rays are numbered canonically (photosite·n + sample), batched by id div B and seeded from their own u:
     tiles that cut batches, fewer threads, or a second request give identical results."""
-    monkeypatch.setenv("SENSORIUM_MITSUBA_BATCH", "3000")  # not a divisor of any tile: partial, padded batches
     n, spp = (34, 2) if SCALAR else (48, 12)
     body = request({"kind": "mitsuba", "builtin": "cornell_box"}, n, pinhole_for(n, 40.0), spp)
-    a = capture(body, Limits(tile_samples=1 << 12, workers=2))
-    b = capture(body, Limits(tile_samples=1 << 22, workers=1))
+    with overridden(batch_rays=3000):  # not a divisor of any tile: partial, padded batches
+        a = capture(body, Limits(tile_samples=1 << 12, workers=2))
+        b = capture(body, Limits(tile_samples=1 << 22, workers=1))
     assert np.array_equal(a.mean, b.mean) and np.array_equal(a.std_error, b.std_error)
     if not SCALAR:
         assert (
@@ -268,18 +276,18 @@ def test_kernel_compiled_once_per_scene_and_batch_shape():
     body = request({"kind": "mitsuba", "builtin": "sphere_envmap"}, 8, pinhole_for(8, 30.0), 16)
     capture(body)
     body = request({"kind": "mitsuba", "builtin": "sphere_envmap"}, 20, pinhole_for(20, 30.0), 64)
-    with ms.MI_LOCK:
+    with MI_LOCK:
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         dr.kernel_history()
     try:
         r = capture(body)
-        with ms.MI_LOCK:
+        with MI_LOCK:
             jit = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert r.plan["renderer"]["cache"] == "hit"
     assert jit and all(k["cache_hit"] for k in jit)
-    assert {k["size"] for k in jit} == {ms.batch_rays()}
+    assert {k["size"] for k in jit} == {batch_rays()}
 
 
 def test_scene_cache_by_canonical_description_and_xml_converts_to_the_same_dict():
@@ -293,18 +301,18 @@ def test_scene_cache_by_canonical_description_and_xml_converts_to_the_same_dict(
         <bsdf type="diffuse"><spectrum type="uniform" name="reflectance"><float name="value" value="$rho"/>
         </spectrum></bsdf></shape>
     </scene>"""
-    assert ms.xml_to_dict(xml) == ms.BUILTINS["sphere_envmap"].make()
+    assert xml_to_dict(xml) == BUILTINS["sphere_envmap"].make()
     optics = pinhole_for(4, 30.0)
     a = capture(request({"kind": "mitsuba", "builtin": "sphere_envmap"}, 4, optics, 4))
-    b = capture(request({"kind": "mitsuba", "xml": xml}, 4, optics, 4, camera=ms.BUILTINS["sphere_envmap"].camera))
+    b = capture(request({"kind": "mitsuba", "xml": xml}, 4, optics, 4, camera=BUILTINS["sphere_envmap"].camera))
     assert a.plan["renderer"]["scene_hash"] == b.plan["renderer"]["scene_hash"]
     assert b.plan["renderer"]["cache"] == "hit"
     assert np.array_equal(a.mean, b.mean)
 
 
 def test_transforms_follow_mitsubas_conventions():
-    mi = ms._mi()
-    got = ms.transform_matrix(
+    mi = active_mitsuba()
+    got = transform_matrix(
         {
             "type": "transform",
             "ops": [
@@ -316,7 +324,7 @@ def test_transforms_follow_mitsubas_conventions():
     )
     want = mi.ScalarTransform4f().translate([0.0, 0.99, 0.01]).rotate([1, 0, 0], 90).scale([0.23, 0.19, 0.19])
     np.testing.assert_allclose(got, np.array(want.matrix), atol=1e-6)
-    got = ms.transform_matrix(
+    got = transform_matrix(
         {"type": "transform", "ops": [{"lookat": {"origin": [1, 2, 3], "target": [0, 0, 0], "up": [0, 1, 0]}}]}
     )
     want = mi.ScalarTransform4f().look_at(origin=[1, 2, 3], target=[0, 0, 0], up=[0, 1, 0])
@@ -578,20 +586,20 @@ def test_scene_sensor_gives_the_pose_and_its_film_is_never_allocated():
 def test_scenes_endpoint_lists_the_builtins(client):
     from service.app.requests import MITSUBA_BUILTINS
 
-    assert set(MITSUBA_BUILTINS) == set(ms.BUILTINS)
+    assert set(MITSUBA_BUILTINS) == set(BUILTINS)
     r = client.get("/v1/scenes")
     assert r.status_code == 200
     j = r.json()
     assert "mitsuba" in j["kinds"] and "uniform" in j["kinds"]
-    assert [b["name"] for b in j["mitsuba"]["builtin"]] == list(ms.BUILTINS)
-    assert j["mitsuba"]["renderer"]["variant"] in (ms.LLVM_VARIANT, ms.SCALAR_VARIANT)
+    assert [b["name"] for b in j["mitsuba"]["builtin"]] == list(BUILTINS)
+    assert j["mitsuba"]["renderer"]["variant"] in (LLVM_VARIANT, SCALAR_VARIANT)
     one = client.get("/v1/scenes/cornell_box").json()
     assert one["scene_dict"]["type"] == "scene" and one["camera"]["origin"] == [0.0, 0.0, 3.9]
     assert client.get("/v1/scenes/nope").status_code == 404
     assert "/v1/scenes" in client.get("/openapi.json").json()["paths"]
 
 
-def test_asset_upload_checks_and_use(client, monkeypatch):
+def test_asset_upload_checks_and_use(client):
     from PIL import Image
 
     img = np.zeros((8, 8, 3), np.uint8)
@@ -611,9 +619,8 @@ def test_asset_upload_checks_and_use(client, monkeypatch):
     ]
     for resp, status, field in bad:
         assert resp.status_code == status and resp.json()["detail"][0]["field"] == field, resp.text
-    monkeypatch.setenv("SENSORIUM_MAX_ASSET_BYTES", "1000")
-    big = client.post("/v1/assets?format=spd", content=b"400 1\n" * 400)
-    monkeypatch.delenv("SENSORIUM_MAX_ASSET_BYTES")
+    with overridden(max_asset_bytes=1000):
+        big = client.post("/v1/assets?format=spd", content=b"400 1\n" * 400)
     assert big.status_code == 413 and big.json()["detail"][0]["field"] == "body"
     # the uploaded picture as an emitting texture: left half black, right half bright
     scene = _dict(

@@ -1,5 +1,7 @@
-"""Set-up consistency: README commands, .ci/run, Dockerfile and pyproject agree (no Docker engine here)."""
+"""Set-up consistency: README commands, .ci/run, Dockerfile, .dockerignore, pyproject and docs/ agree
+(no Docker engine here)."""
 
+import fnmatch
 import re
 import shlex
 import tomllib
@@ -7,7 +9,7 @@ from pathlib import Path
 
 from fastapi.testclient import TestClient
 
-from service.app.settings import DEFAULT_HOST, DEFAULT_PORT
+from service.app.settings import DEFAULT_HOST, DEFAULT_PORT, Settings
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -41,17 +43,26 @@ def test_dockerfile_matches_pyproject_and_service():
         word, _, rest = line.partition(" ")
         ins.setdefault(word.upper(), []).append(rest.strip())
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
-    # base image satisfies requires-python
-    assert ins["FROM"][0].startswith("python:3.11")
+    # base image satisfies requires-python; bookworm, whose apt has libllvm19 (Mitsuba's LLVM variant)
+    assert ins["FROM"][0].startswith("python:3.11") and "bookworm" in ins["FROM"][0]
     assert pyproject["project"]["requires-python"] == ">=3.11"
+    assert any("libllvm19" in r and "libatomic1" in r for r in ins["RUN"]), "Dr.Jit needs libLLVM 19 and libatomic"
     # every package pyproject installs is copied, and exists
     copied = {shlex.split(c)[0] for c in ins["COPY"]}
     for pattern in pyproject["tool"]["setuptools"]["packages"]["find"]["include"]:
         pkg = pattern.rstrip("*")
         assert pkg in copied, f"Dockerfile does not COPY {pkg}"
         assert (ROOT / pkg / "__init__.py").exists()
-    assert "pyproject.toml" in ins["COPY"][0]
-    assert any("pip install ." in r for r in ins["RUN"])
+    # dependencies in their own layer: pyproject.toml is copied alone and installed from before any source
+    assert shlex.split(ins["COPY"][0])[:-1] == ["pyproject.toml"]
+    order = [(line.partition(" ")[0].upper(), line.partition(" ")[2]) for line in lines]
+    first_source = next(i for i, (w, rest) in enumerate(order) if w == "COPY" and "pyproject.toml" not in rest)
+    deps = [i for i, (w, rest) in enumerate(order) if w == "RUN" and "pip install -r" in rest]
+    assert deps and deps[0] < first_source, "dependencies must be installed before the source is copied"
+    install = [rest for w, rest in order[first_source:] if w == "RUN" and re.search(r"pip install\b.*\s\.(\s|$)", rest)]
+    assert install and "--no-deps" in install[0], "the package itself is installed last, without dependencies"
+    for name in ("README.md", "LICENSE"):  # pyproject's readme and the licence file go into the metadata
+        assert any(name in shlex.split(c)[:-1] for c in ins["COPY"]), f"Dockerfile does not COPY {name}"
     # non-root user
     assert ins["USER"][-1] not in ("root", "0")
     # the exposed port is the one the CMD serves and the health check probes
@@ -74,3 +85,70 @@ def test_physics_packages_do_not_import_the_web_framework():
         for path in (ROOT / pkg).rglob("*.py"):
             text = path.read_text()
             assert not re.search(r"^\s*(from|import)\s+(fastapi|starlette)", text, flags=re.M), path
+
+
+def _ignored(path, patterns):
+    """Docker's .dockerignore rule, simplified: the last pattern matching the path or a parent folder wins."""
+    parts = path.split("/")
+    ignored = False
+    for pat in patterns:
+        neg = pat.startswith("!")
+        pat = pat.lstrip("!").rstrip("/")
+        candidates = ["/".join(parts[: i + 1]) for i in range(len(parts))]
+        if pat.startswith("**/"):
+            pat, candidates = pat[3:], [c.rsplit("/", 1)[-1] for c in candidates]
+        if any(fnmatch.fnmatchcase(c, pat) for c in candidates):
+            ignored = not neg
+    return ignored
+
+
+def test_dockerignore_keeps_what_the_image_copies_and_nothing_else():
+    patterns = [
+        line.strip() for line in (ROOT / ".dockerignore").read_text().splitlines() if line.strip() and not line.startswith("#")
+    ]
+    copied = [src for c in (r for r in _dockerfile() if r.upper().startswith("COPY ")) for src in shlex.split(c)[1:-1]]
+    for src in copied:
+        assert (ROOT / src).exists(), src
+        assert not _ignored(src, patterns), f".dockerignore excludes {src}, which the Dockerfile copies"
+    assert not _ignored("service/engine/imaging.py", patterns)
+    for path in (".venv/bin/python", ".git/HEAD", "service/__pycache__/x.pyc", "sensorium.egg-info/PKG-INFO",
+                 ".pytest_cache/v", "benchmarks/out/x", "tests/test_setup.py"):
+        assert _ignored(path, patterns), f".dockerignore lets {path} into the build context"
+
+
+def _links(path):
+    """(file, anchor) of each relative Markdown link of ``path`` (file "" for a link within the page)."""
+    out = []
+    for target in re.findall(r"\]\(([^)\s]+)\)", path.read_text()):
+        if "://" not in target:
+            file, _, anchor = target.partition("#")
+            out.append((file, anchor))
+    return out
+
+
+def _anchors(path):
+    """GitHub's anchors of the headings of a Markdown file: lower case, punctuation dropped, spaces → '-'."""
+    text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)
+    heads = re.findall(r"^#+\s+(.+?)\s*$", text, flags=re.M)
+    return {re.sub(r"[^\w\- ]", "", h.lower()).replace(" ", "-") for h in heads}
+
+
+def test_readme_maps_every_docs_page_and_every_link_resolves():
+    pages = sorted((ROOT / "docs").glob("*.md"))
+    assert pages, "docs/ has no pages"
+    readme_links = {(ROOT / file).resolve() for file, _ in _links(ROOT / "README.md") if file}
+    for page in pages:
+        assert page.resolve() in readme_links, f"README.md does not link {page.relative_to(ROOT)}"
+    for doc in [ROOT / "README.md", *pages, *sorted((ROOT / "benchmarks").glob("*.md"))]:
+        for file, anchor in _links(doc):
+            target = (doc.parent / file) if file else doc
+            assert target.exists(), f"{doc.relative_to(ROOT)} links to a missing {file}"
+            if anchor and target.suffix == ".md":
+                assert anchor in _anchors(target), f"{doc.relative_to(ROOT)} links to a missing {file}#{anchor}"
+
+
+def test_settings_page_lists_every_setting():
+    text = (ROOT / "docs" / "settings.md").read_text()
+    for name, f in Settings.model_fields.items():
+        env = f.validation_alias.choices[0] if f.validation_alias is not None else f"SENSORIUM_{name.upper()}"
+        assert f"`{env}`" in text, f"docs/settings.md does not list {env}"

@@ -3,35 +3,41 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import Response
 
-from service.app import plots
-from service.engine import analysis
+from service.app import sampling
 from service.engine.errors import InputError
 
+from ..responses import ERRORS, documented, json_response, media_response
 from ..schemas_sampling import FilterDescription, FilterList
-from .simulate import _ERRORS
+
+__all__ = ["router"]
 
 router = APIRouter(prefix="/v1")
 
+#: query parameters that shape the grid rather than the filter, with their types
 _CONTROL = {"points": int, "frequencies": int, "f_max": float}
 
 
-@router.get("/filters", response_model=FilterList, summary="All reconstruction filters")
-def list_filters() -> FilterList:
+@router.get("/filters", responses=documented(FilterList), summary="All reconstruction filters")
+def list_filters() -> Response:
     """Every filter name with its default parameters (lengths in samples) and the accepted parameter ranges."""
-    return FilterList(
-        filters=analysis.filter_defaults(), parameter_ranges={k: list(v) for k, v in analysis.PARAM_RANGES.items()}
-    )
+    return json_response(sampling.filter_list().to_json())
 
 
-@router.get("/filters/{name}", response_model=FilterDescription, responses=_ERRORS, summary="One filter")
+@router.get(
+    "/filters/{name}",
+    responses=documented(
+        FilterDescription, "the filter's h(x) and H(f) (JSON), or a plot of both (format=png)", ("image/png",), ERRORS
+    ),
+    summary="One filter",
+)
 def get_filter(name: str, request: Request) -> Response:
     """The filter ``name`` with its parameters as query parameters (e.g. ``?B=0.3&C=0.35``; lengths in
     samples), plus ``points`` (positions, default 201), ``frequencies`` (default 101), ``f_max``
     (cycles per sample, default 2) and ``format`` (json or png).  Returns h(x), ∫h, H(f), warnings."""
-    params: dict = {}
-    control: dict = {}
+    params: dict[str, float] = {}
+    control: dict[str, float] = {}
     fmt = "json"
     for key, raw in request.query_params.multi_items():
         if key == "format":
@@ -45,8 +51,7 @@ def get_filter(name: str, request: Request) -> Response:
         except ValueError:
             raise InputError(key, f"{key} must be a {'an integer' if conv is int else 'number'}, got {raw!r}") from None
         (control if key in _CONTROL else params)[key] = value
-    desc = analysis.describe_filter(name, params, **control)
+    result = sampling.filter_description(name, params, **control)
     if fmt == "png":
-        return Response(plots.filter_figure_png(desc), media_type="image/png")
-    body = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in desc.items()}
-    return JSONResponse(body)
+        return media_response(result.to_png(), "png")
+    return json_response(result.to_json())

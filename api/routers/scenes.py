@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import json
 import time
+import typing
 from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
 
+from service.app.requests import SceneSpec
 from service.engine.errors import LimitError
-from service.scenes3d import assets
+from service.scenes3d import assets, limits
+from service.scenes3d.builtin_scenes import BUILTINS, builtin_entry
+from service.scenes3d.plugins import PLUGINS
+from service.scenes3d.renderer import batch_rays, renderer, scalar_max_rays
 
 from ..schemas import ErrorResponse
 
@@ -35,10 +40,6 @@ def _json(obj, started: float, status: int = 200) -> Response:
 
 
 def _scene_kinds() -> list[str]:
-    import typing
-
-    from service.app.requests import SceneSpec
-
     return sorted(
         k
         for m in typing.get_args(typing.get_args(SceneSpec)[0])
@@ -51,34 +52,32 @@ def list_scenes() -> Response:
     """Every scene `kind`, and for 3-D scenes (`kind: "mitsuba"`): the built-in scenes (description,
     default camera, the field of view they are framed for, their scene dictionary), the plugin types a
     scene may use, the asset rules and size limits, and which Mitsuba variant serves them."""
-    from service.scenes3d import mitsuba_scene as ms
-
     t0 = time.perf_counter()
-    r = ms.renderer()
+    r = renderer()
     return _json(
         {
             "kinds": _scene_kinds(),
             "mitsuba": {
-                "builtin": [ms.builtin_entry(n) for n in ms.BUILTINS],
+                "builtin": [builtin_entry(n) for n in BUILTINS],
                 "builtin_assets": {f"builtin:{n}": d for n, (_, d, _) in assets.BUILTIN_ASSETS.items()},
-                "plugins": {c: sorted(t) for c, t in ms.PLUGINS.items()},
+                "plugins": {c: sorted(t) for c, t in PLUGINS.items()},
                 "files": 'a \'filename\' must be "asset:<id>" (POST /v1/assets) or "builtin:<name>"; any other '
                 "file name, path, URL or <include> is refused",
                 "limits": {
-                    "depth": ms.MAX_DEPTH,
-                    "nodes": ms.MAX_NODES,
-                    "list_length": ms.MAX_LIST,
-                    "string_length": ms.MAX_STRING,
-                    "xml_bytes": ms.MAX_XML_BYTES,
-                    "max_depth": ms.MAX_PATH_DEPTH,
+                    "depth": limits.MAX_DEPTH,
+                    "nodes": limits.MAX_NODES,
+                    "list_length": limits.MAX_LIST,
+                    "string_length": limits.MAX_STRING,
+                    "xml_bytes": limits.MAX_XML_BYTES,
+                    "max_depth": limits.MAX_PATH_DEPTH,
                     "asset_bytes": assets.max_asset_bytes(),
-                    "scalar_fallback_rays": ms.scalar_max_rays(),
+                    "scalar_fallback_rays": scalar_max_rays(),
                 },
                 "renderer": {
                     "variant": r.variant,
                     "reason": r.reason,
                     "version": r.version,
-                    "batch_rays": ms.batch_rays(),
+                    "batch_rays": batch_rays(),
                 },
             },
         },
@@ -89,12 +88,10 @@ def list_scenes() -> Response:
 @router.get("/scenes/{name}", responses=_ERRORS, summary="One built-in 3-D scene")
 def get_scene(name: str) -> Response:
     """A built-in 3-D scene with its scene dictionary (copy it into `scene.scene_dict` to modify it)."""
-    from service.scenes3d import mitsuba_scene as ms
-
     t0 = time.perf_counter()
-    if name not in ms.BUILTINS:
-        raise HTTPException(status_code=404, detail=f"no built-in scene {name!r}; known: {', '.join(ms.BUILTINS)}")
-    return _json(ms.builtin_entry(name), t0)
+    if name not in BUILTINS:
+        raise HTTPException(status_code=404, detail=f"no built-in scene {name!r}; known: {', '.join(BUILTINS)}")
+    return _json(builtin_entry(name), t0)
 
 
 @router.post("/assets", status_code=201, responses=_ERRORS, summary="Upload a file a 3-D scene may reference")

@@ -1,4 +1,4 @@
-"""POST /v1/captures and POST /v1/displays."""
+"""POST /v1/captures and POST /v1/displays: simulated images as JSON, float32 OpenEXR or an 8-bit PNG."""
 
 from __future__ import annotations
 
@@ -8,41 +8,33 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
 from service.app.capture import capture
-from service.app.codecs import MEDIA_TYPES, encode
+from service.app.codecs import encode
 from service.app.display import display
+from service.app.results import Result
 
-from ..schemas import CaptureRequest, CaptureResponse, DisplayRequest, DisplayResponse, ErrorResponse
+from ..responses import ERRORS, documented, inline, media_response, timing
+from ..schemas import CaptureRequest, CaptureResponse, DisplayRequest, DisplayResponse
+
+__all__ = ["router"]
 
 router = APIRouter(prefix="/v1")
 
 Format = Literal["json", "exr", "png"]
 
-_ERRORS = {
-    413: {"model": ErrorResponse, "description": "request too large for the configured limits"},
-    422: {"model": ErrorResponse, "description": "invalid request; `field` names what is wrong"},
-    500: {"model": ErrorResponse, "description": "internal error (logged; no traceback)"},
-}
+_IMAGE = ("image/x-exr", "image/png")
+_DESCRIPTION = "the result: JSON (default), float32 OpenEXR or 8-bit PNG preview"
 
 
-def _respond(result, fmt: str, name: str) -> Response:
-    headers = {"X-Sensorium-Timing-s": f"{result.timing_s:.6f}"}
+def _respond(result: Result, fmt: str, name: str) -> Response:
+    headers = timing(result.timing_s)
     if fmt != "json":
-        headers["Content-Disposition"] = f'inline; filename="{name}.{fmt}"'
-    return Response(content=encode(result, fmt), media_type=MEDIA_TYPES[fmt], headers=headers)
+        headers.update(inline(f"{name}.{fmt}"))
+    return media_response(encode(result, fmt), fmt, headers)
 
 
-def _media(model):
-    return {
-        200: {
-            "model": model,
-            "content": {"image/x-exr": {}, "image/png": {}},
-            "description": "the result: JSON (default), float32 OpenEXR or 8-bit PNG preview",
-        },
-        **_ERRORS,
-    }
-
-
-@router.post("/captures", responses=_media(CaptureResponse), summary="Simulate a capture")
+@router.post(
+    "/captures", responses=documented(CaptureResponse, _DESCRIPTION, _IMAGE, ERRORS), summary="Simulate a capture"
+)
 def create_capture(
     body: CaptureRequest, request: Request, format: Format = Query("json", description="json, exr or png")
 ) -> Response:
@@ -53,7 +45,11 @@ def create_capture(
     return _respond(result, format, "capture")
 
 
-@router.post("/displays", responses=_media(DisplayResponse), summary="Simulate a displayed image")
+@router.post(
+    "/displays",
+    responses=documented(DisplayResponse, _DESCRIPTION, _IMAGE, ERRORS),
+    summary="Simulate a displayed image",
+)
 def create_display(
     body: DisplayRequest, request: Request, format: Format = Query("json", description="json, exr or png")
 ) -> Response:

@@ -14,6 +14,7 @@ from colour.constants import CONSTANT_K_M
 from display_models.build import build_scene as build_display_scene
 from sensor_models.ccd import CCD, from_spec
 from service.app.images import image_code_values
+from service.app.settings import get_settings
 from service.engine import scenes as sc
 from service.engine import spectra
 from service.engine.errors import InputError
@@ -63,8 +64,9 @@ def build_scene(spec, limits: Limits, camera=None) -> sc.Scene:
     showing its decoded image (sizes checked against ``limits`` first)."""
     if spec.kind == "mitsuba":
         # Mitsuba is an optional heavy import: loaded only when a 3-D scene is asked for
-        from service.scenes3d.mitsuba_scene import build_ray_scene  # noqa: PLC0415
+        from service.scenes3d.ray_scene import build_ray_scene  # noqa: PLC0415
 
+        get_settings()  # reading the settings configures the 3-D scene layer (once per process)
         return build_ray_scene(spec, camera)
     if spec.kind == "display":
         try:

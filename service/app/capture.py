@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from sensor_models.ccd import Electronics
 from service.app.build import build_ccd, build_optics, build_scene
 from service.app.integration import QUANTITY_UNITS, check_cost, check_radiance_sign, run_imaging
 from service.app.requests import CaptureRequest
@@ -54,8 +55,9 @@ def capture(
     three_d = req.scene.kind == "mitsuba"
     if three_d:
         # Mitsuba is an optional heavy import: loaded only for 3-D scenes
-        from service.scenes3d.mitsuba_scene import check_request  # noqa: PLC0415
+        from service.scenes3d.ray_scene import check_request  # noqa: PLC0415
 
+        get_settings()  # reading the settings configures the 3-D scene layer (once per process)
         check_request(req, n_sites)
     elif req.camera is not None:
         raise InputError(
@@ -103,8 +105,6 @@ def capture(
             responses, sensor.active_area_m2, sites, mean, se, optics.throughput_sr, shutter.effective_exposure_s
         )
         if quantity in ("collected_electrons", "dn"):
-            from sensor_models.ccd import Electronics
-
             stages = Electronics(**req.sensor.electronics.model_dump())
             rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([req.sampling.seed, 0xCCD])))
             charge = sensor.collect(mean, req.exposure_s, rng, stages)

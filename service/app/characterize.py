@@ -23,12 +23,13 @@ from sensor_models.characterization import (
     measure_channel,
 )
 from sensor_models.spec import CharacterizationRequest
+from service.app.results import CharacterizationResult
 from service.app.settings import get_settings
 from service.app.validation import validated
 from service.engine.errors import InputError, LimitError
 from service.engine.limits import Limits
 
-__all__ = ["characterize"]
+__all__ = ["characterization", "characterize"]
 
 
 def characterize(request, limits: Limits | None = None) -> dict:
@@ -95,7 +96,14 @@ def characterize(request, limits: Limits | None = None) -> dict:
     return _json_ready(result)
 
 
+def characterization(request, limits: Limits | None = None) -> CharacterizationResult:
+    """:func:`characterize` as a typed result, with its JSON and PNG (photon-transfer and SNR curves)
+    encoders."""
+    return CharacterizationResult(characterize(request, limits))
+
+
 def _json_ready(obj):
+    """NaN and ±Inf → None, numpy scalars → Python numbers, tuples → lists, recursively."""
     if isinstance(obj, dict):
         return {k: _json_ready(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

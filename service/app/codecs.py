@@ -63,9 +63,13 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
-def json_bytes(body: dict) -> bytes:
-    """Compact UTF-8 JSON of a JSON-ready body (no NaN: callers turn it into null first)."""
-    return json.dumps(body, allow_nan=False, separators=(",", ":")).encode()
+def json_bytes(body: dict, *, ascii_only: bool = True) -> bytes:
+    """Compact UTF-8 JSON of a JSON-ready body (no NaN: callers turn it into null first).
+
+    ``ascii_only`` escapes every non-ASCII character (``\\u00b2``), as the capture and display bodies
+    always have; false writes them as UTF-8, as the bodies of the other request kinds always have.
+    """
+    return json.dumps(body, ensure_ascii=ascii_only, allow_nan=False, separators=(",", ":")).encode("utf-8")
 
 
 def exr_bytes(channels: dict[str, np.ndarray], header: dict[str, Any]) -> bytes:

@@ -78,7 +78,7 @@ def _from_file(data_b64: str, fmt: str, limits: Limits) -> np.ndarray:
 
 
 def _decode_png(data: bytes, limits: Limits, field: str) -> np.ndarray:
-    from PIL import Image, UnidentifiedImageError
+    from PIL import Image, UnidentifiedImageError  # noqa: PLC0415  (Pillow, loaded on the first PNG input)
 
     try:
         im = Image.open(io.BytesIO(data))
@@ -106,7 +106,7 @@ def _decode_png(data: bytes, limits: Limits, field: str) -> np.ndarray:
 
 
 def _decode_exr(data: bytes, limits: Limits, field: str) -> np.ndarray:
-    import OpenEXR
+    import OpenEXR  # noqa: PLC0415  (binary extension, loaded on the first EXR input)
 
     fd, path = tempfile.mkstemp(suffix=".exr")
     try:

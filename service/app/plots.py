@@ -82,14 +82,14 @@ def aliasing_figure_png(res: Aliasing) -> bytes:
     axes = fig.subplots(1, 5)
     e = res.energies
     panels = [
-        ("reconstruction", "reconstruction g", None),
-        ("reference", "band-limited reference", None),
-        ("prealiasing", f"prealiasing (ms {e['prealiasing']:.3g})", "e"),
-        ("postaliasing", f"postaliasing (ms {e['postaliasing']:.3g})", "e"),
-        ("blur", f"passband error (ms {e['blur']:.3g})", "e"),
+        ("reconstruction", "reconstruction g"),
+        ("reference", "band-limited reference"),
+        ("prealiasing", f"prealiasing (ms {e['prealiasing']:.3g})"),
+        ("postaliasing", f"postaliasing (ms {e['postaliasing']:.3g})"),
+        ("blur", f"passband error (ms {e['blur']:.3g})"),
     ]
     lim = max(1e-12, float(np.max(np.abs(res.images["reference"]))))
-    for ax, (key, title, kind) in zip(axes, panels):
+    for ax, (key, title) in zip(axes, panels):
         ax.imshow(res.images[key], cmap="gray", vmin=-lim, vmax=lim, interpolation="nearest")
         ax.set_title(title, fontsize=9)
         ax.set_xticks([])

@@ -1,7 +1,8 @@
 """Request specifications: validated, unit-carrying descriptions of what to simulate.
 
 These pydantic models are the engine's input language, shared by the Python API, the
-CLI and the HTTP layer (which adds nothing physical).  Every numeric field states its
+CLI and the HTTP layer (which adds nothing physical): captures and displays, cone mosaics
+on their own, sample patterns and aliasing analyses.  Every numeric field states its
 unit in its name or description; NaN and ±Inf are refused everywhere; unknown fields
 are refused (a misspelt parameter is an error, not a silent default).
 """
@@ -10,9 +11,46 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
+from display_models.spec import DisplayRequestFields, DisplayScene
+from sensor_models.spec import CCDSensor
+from sensor_models.spec_retina import RetinaSensor
+from service.engine.poisson import METHODS
 from service.engine.samplers import SAMPLER_NAMES
+
+__all__ = [
+    "AliasingRequest",
+    "BlackbodySpectrum",
+    "CameraSpec",
+    "CaptureRequest",
+    "CheckerboardScene",
+    "DisplayRequest",
+    "FilterSpec",
+    "FlickerSpec",
+    "GratingScene",
+    "IlluminantSpectrum",
+    "MITSUBA_BUILTINS",
+    "MitsubaScene",
+    "MosaicRequest",
+    "OpticsSpec",
+    "OutputQuantity",
+    "PatternRequest",
+    "PinholeOptics",
+    "SamplingSpec",
+    "SceneSpec",
+    "SensorSpec",
+    "ShutterSpec",
+    "SlantedEdgeScene",
+    "SpectralLine",
+    "SpectrumSpec",
+    "SpectrumTable",
+    "TableSpectrum",
+    "ThinLensOptics",
+    "UniformScene",
+    "ZonePlateScene",
+    "ZonePlateSpec",
+]
 
 
 class Spec(BaseModel):
@@ -163,9 +201,7 @@ class GratingScene(SceneCommon):
     phase_rad: float = Field(0.0, ge=-1e3, le=1e3, description="radians")
 
 
-from display_models.spec import DisplayRequestFields, DisplayScene  # noqa: E402  (imports nothing from here)
-
-#: built-in 3-D scenes (service/mitsuba_scene.py BUILTINS; kept literal so the specs import no renderer)
+#: built-in 3-D scenes (service.scenes3d.mitsuba_scene.BUILTINS; kept literal so the specs import no renderer)
 MITSUBA_BUILTINS = ("cornell_box", "textured_plane", "sphere_envmap")
 
 
@@ -326,12 +362,6 @@ OutputQuantity = Literal[
 
 
 # ---------------------------------------------------------------- requests
-from pydantic import Discriminator, Tag  # noqa: E402
-
-from sensor_models.spec import CCDSensor  # noqa: E402
-from sensor_models.spec_retina import RetinaSensor  # noqa: E402
-
-
 def _sensor_kind(value) -> str:
     """``kind`` of a sensor spec; a preset without ``kind`` is a CCD."""
     if isinstance(value, dict):
@@ -369,3 +399,77 @@ class DisplayRequest(DisplayRequestFields):
     tracking_px_per_s, time_slices_s, spectral_wavelengths_nm)."""
 
     sampling: SamplingSpec = Field(default_factory=SamplingSpec)
+
+
+# ---------------------------------------------------------------- cone mosaics on their own
+# a retina sensor definition with the highest periodogram frequency (the schema keeps RetinaSensor's docs)
+class MosaicRequest(RetinaSensor):
+    kind: Literal["retina"] = "retina"
+    f_max: int | None = Field(
+        None, ge=1, le=4096, description="highest periodogram frequency, cycles per mosaic extent"
+    )
+
+
+# ---------------------------------------------------------------- sample patterns
+class PatternRequest(Spec):
+    """One sample pattern over the unit square and its periodogram."""
+
+    sampler: Literal[SAMPLER_NAMES] = Field("jittered", description="sampler name")
+    grid: tuple[int, int] | None = Field(
+        None, description="[n_x, n_y] strata (grid, jittered, multijittered); other samplers: N = n_x·n_y points"
+    )
+    count: int | None = Field(None, ge=1, description="number of points (poisson_disk: a target, the set is maximal)")
+    radius: float | None = Field(None, gt=0.0, description="poisson_disk only: minimum distance, units of the side")
+    seed: int = Field(0, ge=0, le=2**63 - 1, description="random seed")
+    method: Literal[METHODS] = Field(
+        "cells", description="poisson_disk generator: cells (default), parallel, bridson or dart"
+    )
+    f_max: int | None = Field(
+        None,
+        ge=1,
+        description="highest frequency of the periodogram, cycles per unit "
+        "length (default ⌈2√N⌉ = 4 × the mean-spacing Nyquist)",
+    )
+    include_points: bool = Field(True, description="return the points (set false for the spectrum only)")
+
+    @model_validator(mode="after")
+    def _one_size(self):
+        if sum(v is not None for v in (self.grid, self.count, self.radius)) != 1:
+            raise ValueError("give exactly one of grid, count and radius")
+        return self
+
+
+# ---------------------------------------------------------------- aliasing of a zone plate
+class ZonePlateSpec(Spec):
+    """sin(k((x − c_x)² + (y − c_y)²)) centred on the sample grid; exactly one of k and relative_frequency."""
+
+    k: float | None = Field(None, ge=0.0, le=1e16, description="chirp rate, rad/m² (with pitch_m)")
+    pitch_m: float = Field(5e-6, gt=0.0, le=1.0, description="sample spacing, metres (converts k to rad/sample²)")
+    relative_frequency: float | None = Field(
+        None,
+        ge=0.0,
+        le=64.0,
+        description="local frequency at the middle of the nearer edge, in units of the sampling Nyquist frequency",
+    )
+    amplitude: float = Field(1.0, ge=-1e12, le=1e12, description="signal units")
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.k is None) == (self.relative_frequency is None):
+            raise ValueError("give exactly one of k and relative_frequency")
+        return self
+
+
+# a reconstruction filter by name, with its parameters
+class FilterSpec(Spec):
+    name: str = Field("kaiser_sinc", description="a name of GET /v1/filters")
+    params: dict[str, float] = Field(default_factory=dict, description="filter parameters (lengths in samples)")
+
+
+# the zone plate sampled on sample_grid and reconstructed on output_grid with filter
+class AliasingRequest(Spec):
+    zone_plate: ZonePlateSpec = Field(default_factory=lambda: ZonePlateSpec(relative_frequency=2.0))
+    sample_grid: tuple[int, int] = Field((128, 128), description="[n_x, n_y] samples")
+    output_grid: tuple[int, int] = Field((512, 512), description="[M_x, M_y] reconstruction points (integer multiple)")
+    filter: FilterSpec = Field(default_factory=lambda: FilterSpec(name="kaiser_sinc", params={"half_width": 15.0}))
+    images: bool = Field(True, description="return the images as JSON arrays")

@@ -1,8 +1,17 @@
-"""Typed results, one per request kind, each with its JSON, OpenEXR and PNG encoders.
+"""Typed results, one per request kind, each with its encoders beside it: ``to_json`` always, ``to_png``
+where the request kind offers a figure or preview, ``to_exr`` for simulated images.
 
-Every array is in the units its result names; ``std_error`` is the Monte Carlo standard error of
-``mean`` (same units), 0 where the plan integrated every dimension exactly and NaN where it is unknown
-(one replicate).  The JSON layout of each type is described in ``docs/api.md``.
+Simulated images (:class:`Result`: captures, retina captures, displays): every array is in the units its
+result names; ``std_error`` is the Monte Carlo standard error of ``mean`` (same units), 0 where the plan
+integrated every dimension exactly and NaN where it is unknown (one replicate).
+
+The other request kinds: sensor presets (:class:`SensorListResult`, :class:`SensorPresetResult`), EMVA 1288
+characterizations (:class:`CharacterizationResult`), cone mosaics (:class:`MosaicResult`), sample patterns
+(:class:`PatternResult`), reconstruction filters (:class:`FilterListResult`, :class:`FilterResult`) and
+aliasing analyses (:class:`AliasingResult`).  Their JSON is UTF-8 (non-ASCII characters unescaped); their
+figures are drawn by :mod:`service.app.plots`, which imports matplotlib, so only when a PNG is asked for.
+
+The JSON layout of each type is described in ``docs/api.md``.
 """
 
 from __future__ import annotations
@@ -16,10 +25,25 @@ import numpy as np
 
 from display_models.colour_model import rgb_to_xyz_matrix
 from display_models.outputs import DisplayOutputs
-from sensor_models.retina_output import cone_channels, cone_table, mosaic_picture
+from sensor_models.retina import ConeMosaic
+from sensor_models.retina_output import TYPE_NAMES, cone_channels, cone_table, mosaic_picture
 from service.app import codecs
+from service.engine.analysis import Aliasing, Pattern, Spectrum
 
-__all__ = ["CaptureResult", "DisplayResult", "Result", "RetinaCaptureResult"]
+__all__ = [
+    "AliasingResult",
+    "CaptureResult",
+    "CharacterizationResult",
+    "DisplayResult",
+    "FilterListResult",
+    "FilterResult",
+    "MosaicResult",
+    "PatternResult",
+    "Result",
+    "RetinaCaptureResult",
+    "SensorListResult",
+    "SensorPresetResult",
+]
 
 
 @dataclass
@@ -191,3 +215,223 @@ class DisplayResult(Result):
             else self.request["display"]["peak_luminance_cd_m2"]
         )
         return self.xyz @ np.linalg.inv(rgb_to_xyz_matrix("sRGB")).T / peak
+
+
+# ==================================================================================== sensor presets
+@dataclass
+class SensorPresetResult:
+    """One sensor preset as listed: name, category, description, sources, assumptions, every CCDSensor
+    parameter (flat, in the units its name states) and ``derived`` figures of the CCD it builds."""
+
+    entry: dict[str, Any]
+
+    def json_body(self) -> dict[str, Any]:
+        return self.entry
+
+    def to_json(self) -> bytes:
+        return codecs.json_bytes(self.json_body(), ascii_only=False)
+
+
+@dataclass
+class SensorListResult:
+    """Every sensor preset, in the order of :data:`sensor_models.presets.PRESETS`."""
+
+    presets: list[SensorPresetResult]
+
+    def json_body(self) -> dict[str, Any]:
+        return {"sensors": [p.json_body() for p in self.presets]}
+
+    def to_json(self) -> bytes:
+        return codecs.json_bytes(self.json_body(), ascii_only=False)
+
+
+# ==================================================================================== EMVA 1288
+@dataclass
+class CharacterizationResult:
+    """An EMVA 1288 characterization: ``figures`` is the JSON-ready dict of
+    :func:`service.app.characterize.characterize` (NaN already None): standard, sensor, conditions, per
+    channel the figures (e⁻, DN, photons per pixel), what the sensor was built with and the photon-transfer
+    data, and notes."""
+
+    figures: dict[str, Any]
+
+    def json_body(self) -> dict[str, Any]:
+        return self.figures
+
+    def to_json(self) -> bytes:
+        return codecs.json_bytes(self.json_body(), ascii_only=False)
+
+    def to_png(self) -> bytes:
+        """The photon-transfer and SNR curves of every channel."""
+        from service.app import plots  # noqa: PLC0415  (matplotlib, imported on the first figure)
+
+        return plots.characterization_figure_png(self.figures)
+
+
+# ==================================================================================== cone mosaics
+@dataclass
+class MosaicResult:
+    """A cone mosaic on its own: cone positions ``x_m``, ``y_m`` (metres on the retina), types (L, M, S)
+    and aperture diameters (metres), with the periodogram of the positions; ``extent_mm`` is the side of
+    the unit square the positions were mapped into (mm on the retina), so frequencies in cycles per unit
+    divided by it are cycles/mm."""
+
+    mosaic: ConeMosaic
+    spectrum: Spectrum
+    extent_mm: float
+
+    def json_body(self) -> dict[str, Any]:
+        m, spec, span = self.mosaic, self.spectrum, self.extent_mm
+        return {
+            "count": m.count,
+            "L": int((m.types == 0).sum()),
+            "M": int((m.types == 1).sum()),
+            "S": int((m.types == 2).sum()),
+            "cones": {
+                "x_m": m.x_m.tolist(),
+                "y_m": m.y_m.tolist(),
+                "type": [TYPE_NAMES[t] for t in m.types],
+                "aperture_diameter_m": m.aperture_diameter_m.tolist(),
+            },
+            "spectrum": {
+                "frequencies_cycles_per_mm": (spec.frequencies / span).tolist(),
+                "radial_mean": spec.radial_mean.tolist(),
+                "f_max": spec.f_max,
+                "extent_mm": span,
+            },
+        }
+
+    def to_json(self) -> bytes:
+        return codecs.json_bytes(self.json_body(), ascii_only=False)
+
+    def to_png(self) -> bytes:
+        """The mosaic (apertures coloured by type) beside its periodogram and radial mean."""
+        from service.app import plots  # noqa: PLC0415  (matplotlib, imported on the first figure)
+
+        return plots.mosaic_figure_png(self.mosaic, self.spectrum, self.extent_mm)
+
+
+# ==================================================================================== sample patterns
+@dataclass
+class PatternResult:
+    """One sample pattern over the unit square (points [x, y] in units of the side, x right, y up) and its
+    radially averaged periodogram (frequencies in cycles per unit length); ``include_points`` false leaves
+    the points out of the JSON."""
+
+    pattern: Pattern
+    spectrum: Spectrum
+    include_points: bool = True
+
+    def json_body(self) -> dict[str, Any]:
+        pat, spec = self.pattern, self.spectrum
+        return {
+            "sampler": pat.sampler,
+            "count": len(pat.points),
+            "seed": pat.seed,
+            "grid": list(pat.grid) if pat.grid else None,
+            "radius": pat.radius,
+            "method": pat.method,
+            "points": pat.points.tolist() if self.include_points else None,
+            "spectrum": {
+                "frequencies": spec.frequencies.tolist(),
+                "frequencies_nyquist": spec.frequencies_nyquist.tolist(),
+                "radial_mean": spec.radial_mean.tolist(),
+                "ring_counts": spec.ring_counts.tolist(),
+                "f_max": spec.f_max,
+            },
+            "notes": pat.notes,
+        }
+
+    def to_json(self) -> bytes:
+        return codecs.json_bytes(self.json_body(), ascii_only=False)
+
+    def to_png(self) -> bytes:
+        """The points, the 2-D periodogram (log scale) and its radial mean."""
+        from service.app import plots  # noqa: PLC0415  (matplotlib, imported on the first figure)
+
+        return plots.pattern_figure_png(self.pattern, self.spectrum)
+
+
+# ==================================================================================== reconstruction filters
+@dataclass
+class FilterListResult:
+    """Every reconstruction filter with its default parameters (lengths in samples), support radius
+    (samples), how its frequency response is computed and its warnings; and the accepted [min, max] of
+    each parameter."""
+
+    filters: list[dict[str, Any]]
+    parameter_ranges: dict[str, tuple[float, float]]
+
+    def json_body(self) -> dict[str, Any]:
+        """The documented fields of each filter, parameters and ranges as floats."""
+        return {
+            "filters": [
+                {
+                    "name": f["name"],
+                    "parameters": {k: None if v is None else float(v) for k, v in f["parameters"].items()},
+                    "fixed_parameters": bool(f["fixed_parameters"]),
+                    "radius": float(f["radius"]),
+                    "frequency_response_method": f["frequency_response_method"],
+                    "warnings": list(f["warnings"]),
+                }
+                for f in self.filters
+            ],
+            "parameter_ranges": {k: [float(v) for v in r] for k, r in self.parameter_ranges.items()},
+        }
+
+    def to_json(self) -> bytes:
+        return codecs.json_bytes(self.json_body(), ascii_only=False)
+
+
+@dataclass
+class FilterResult:
+    """One reconstruction filter on a grid (:func:`service.engine.analysis.describe_filter`): positions
+    ``x`` (samples), values h(x) (1/samples), its integral, frequencies (cycles per sample, Nyquist 0.5)
+    and the frequency response H(f) (dimensionless), with its parameters, radius and warnings."""
+
+    description: dict[str, Any]
+
+    def json_body(self) -> dict[str, Any]:
+        return {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in self.description.items()}
+
+    def to_json(self) -> bytes:
+        return codecs.json_bytes(self.json_body(), ascii_only=False)
+
+    def to_png(self) -> bytes:
+        """h(x) beside H(f)."""
+        from service.app import plots  # noqa: PLC0415  (matplotlib, imported on the first figure)
+
+        return plots.filter_figure_png(self.description)
+
+
+# ==================================================================================== aliasing
+@dataclass
+class AliasingResult:
+    """The aliasing decomposition of a zone plate sampled and reconstructed
+    (:class:`service.engine.analysis.Aliasing`): energies are mean squares over the output grid in signal
+    units squared, images (rows top first) on the output grid, ``samples`` on the sample grid;
+    ``include_images`` false leaves the images out of the JSON."""
+
+    aliasing: Aliasing
+    include_images: bool = True
+
+    def json_body(self) -> dict[str, Any]:
+        res = self.aliasing
+        filt = {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in res.filter.items()}
+        return {
+            "energies": res.energies,
+            "sample_grid": list(res.sample_grid),
+            "output_grid": list(res.output_grid),
+            "filter": filt,
+            "notes": res.notes,
+            "images": {name: img.tolist() for name, img in res.images.items()} if self.include_images else None,
+        }
+
+    def to_json(self) -> bytes:
+        return codecs.json_bytes(self.json_body(), ascii_only=False)
+
+    def to_png(self) -> bytes:
+        """Reconstruction, band-limited reference, prealiasing, postaliasing and passband error."""
+        from service.app import plots  # noqa: PLC0415  (matplotlib, imported on the first figure)
+
+        return plots.aliasing_figure_png(self.aliasing)

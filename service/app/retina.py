@@ -1,5 +1,6 @@
 """Captures by a retina-like cone mosaic, and mosaics on their own: the same imaging path as a CCD, through
-the eye's optics, to photoisomerizations (R*) per cone.
+the eye's optics, to photoisomerizations (R*) per cone; a mosaic alone with the periodogram of its cone
+positions.
 
 References
 ----------
@@ -16,6 +17,7 @@ import time
 
 import numpy as np
 
+from sensor_models.ccd import poisson
 from sensor_models.retina import (
     ConeMosaic,
     EyeMovementScene,
@@ -26,17 +28,21 @@ from sensor_models.retina import (
     deg_to_mm,
     expected_cone_count,
     generate_mosaic,
+    mosaic_power_spectrum,
 )
 from service.app.build import build_scene
 from service.app.integration import QUANTITY_UNITS, check_cost, check_radiance_sign, run_imaging
-from service.app.results import RetinaCaptureResult
+from service.app.requests import MosaicRequest
+from service.app.results import MosaicResult, RetinaCaptureResult
+from service.app.settings import get_settings
+from service.app.validation import validated
 from service.engine.errors import InputError, LimitError
 from service.engine.limits import Limits
 from service.engine.optics import ThinLens
 from service.engine.shutter import Shutter
 from service.engine.spectra import Spectrum, band_indicators, count_factors
 
-__all__ = ["RETINA_QUANTITIES", "capture_retina", "check_cone_count", "mosaic_of"]
+__all__ = ["RETINA_QUANTITIES", "capture_retina", "check_cone_count", "mosaic", "mosaic_of"]
 
 RETINA_QUANTITIES = ("filtered_radiance", "photons", "isomerizations", "noisy_isomerizations")
 
@@ -64,6 +70,26 @@ def mosaic_of(spec, limits: Limits, field: str = "sensor.field_deg") -> ConeMosa
         s_free_diameter_deg=spec.s_free_diameter_deg,
         aperture_ratio=spec.aperture_ratio,
     )
+
+
+def mosaic(request, limits: Limits | None = None, output_format: str | None = None) -> MosaicResult:
+    """The cone mosaic of a :class:`service.app.requests.MosaicRequest` (or a dict) and the periodogram of
+    its cone positions up to ``f_max`` cycles per mosaic extent (default min(512, ⌊2√N⌋ + 1)).
+
+    The expected cone count is checked against ``limits.max_cones`` before the mosaic is generated;
+    ``output_format`` "json" also refuses mosaics whose cone table exceeds ``limits.max_json_values``
+    (LimitError naming ``field_deg``).
+    """
+    limits = limits or get_settings()
+    req = validated(MosaicRequest, request)
+    m = mosaic_of(req, limits, field="field_deg")
+    if m.count == 0:
+        raise InputError("field_deg", "the field holds no cones; make it larger")
+    f_max = req.f_max or min(512, int(2 * m.count**0.5) + 1)
+    spectrum, extent_mm = mosaic_power_spectrum(m, f_max, limits=limits)
+    if output_format == "json" and 4 * m.count > limits.max_json_values:
+        raise LimitError("field_deg", f"{m.count} cones are too many for JSON; use format=png")
+    return MosaicResult(m, spectrum, extent_mm)
 
 
 def capture_retina(req, limits: Limits, output_format, t0) -> RetinaCaptureResult:
@@ -145,8 +171,6 @@ def capture_retina(req, limits: Limits, output_format, t0) -> RetinaCaptureResul
         )
         mean, se = mean * k, se * k
         if quantity == "noisy_isomerizations":
-            from sensor_models.ccd import poisson
-
             rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([req.sampling.seed, 0x1503])))
             mean = poisson(rng, mean)
             plan["notes"].append("std_error is the Monte Carlo error of the expected value, not the Poisson noise")

@@ -11,11 +11,13 @@ from __future__ import annotations
 import os
 import tempfile
 from functools import lru_cache
+from importlib.metadata import PackageNotFoundError, version
 
 from pydantic import AliasChoices, Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from service.engine.limits import Limits
+from service.scenes3d.config import Scene3DConfig, configure, is_configured
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "VERSION", "Settings", "get_settings"]
 
@@ -24,8 +26,6 @@ DEFAULT_PORT = 8000
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
     try:
         return version("sensorium")
     except PackageNotFoundError:  # running from a source tree that was not installed
@@ -49,6 +49,9 @@ class Settings(BaseSettings, Limits):
         description="Directory uploaded assets are stored in (created with mode 0700).",
     )
     max_asset_bytes: int = Field(16 * 1024 * 1024, ge=1, description="Largest uploaded asset, bytes.")
+    max_asset_pixels: int = Field(2048 * 2048, ge=1, description="Most pixels (width × height) of an uploaded image.")
+    max_asset_elements: int = Field(2_000_000, ge=1, description="Most vertices or faces of an uploaded mesh.")
+    max_assets_total_bytes: int = Field(1 << 30, ge=1, description="Most bytes of all uploaded assets together.")
     mitsuba_variant: str = Field(
         "auto",
         pattern="^(auto|llvm_ad_spectral|scalar_spectral)$",
@@ -59,6 +62,7 @@ class Settings(BaseSettings, Limits):
     mitsuba_scalar_max_rays: int = Field(
         1 << 20, ge=1, description="Most rays one request may trace with the scalar_spectral fallback."
     )
+    mitsuba_cache: int = Field(4, ge=1, description="Loaded 3-D scenes kept in memory (least recently used dropped).")
     drjit_libllvm_path: str | None = Field(
         None,
         validation_alias=AliasChoices("DRJIT_LIBLLVM_PATH"),
@@ -70,8 +74,30 @@ class Settings(BaseSettings, Limits):
         """The engine's cost limits from these settings."""
         return Limits(**{name: getattr(self, name) for name in Limits.model_fields})
 
+    def scenes3d_config(self) -> Scene3DConfig:
+        """The 3-D scene layer's configuration (:class:`service.scenes3d.config.Scene3DConfig`) from these
+        settings."""
+        return Scene3DConfig(
+            asset_dir=self.asset_dir,
+            max_asset_bytes=self.max_asset_bytes,
+            max_asset_pixels=self.max_asset_pixels,
+            max_asset_elements=self.max_asset_elements,
+            max_assets_total_bytes=self.max_assets_total_bytes,
+            variant=self.mitsuba_variant,
+            llvm_path=self.drjit_libllvm_path or None,
+            batch_rays=self.mitsuba_batch,
+            scalar_max_rays=self.mitsuba_scalar_max_rays,
+            cache_scenes=self.mitsuba_cache,
+        )
+
 
 @lru_cache(maxsize=1)
 def get_settings() -> Settings:
-    """The settings of this process, read from the environment the first time they are asked for."""
-    return Settings()
+    """The settings of this process, read from the environment the first time they are asked for.
+
+    Reading them also configures the 3-D scene layer (:func:`service.scenes3d.config.configure`, which
+    reads no environment itself) unless it was configured explicitly before."""
+    settings = Settings()
+    if not is_configured():
+        configure(settings.scenes3d_config())
+    return settings

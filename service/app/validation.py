@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import typing
 from functools import lru_cache
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
+from display_models.spec import DisplaySpec
+from service.app import requests as spec
 from service.engine.errors import InputError
 
 __all__ = ["field_error", "validated"]
@@ -18,11 +21,6 @@ M = TypeVar("M", bound=BaseModel)
 def _union_tags() -> dict[str, set[str]]:
     """Tags of the discriminated unions in the request specs, by the field holding the union (pydantic puts
     the tag into locations right after that field: ``scene.<kind>.…``, ``display.<kind>.…``)."""
-    import typing
-
-    from display_models.spec import DisplaySpec  # noqa: PLC0415  (cycle: requests → validation)
-    from service.app import requests as spec  # noqa: PLC0415
-
     tags: dict[str, set[str]] = {}
     for field, union in (("scene", spec.SceneSpec), ("display", DisplaySpec), ("sensor", spec.SensorSpec)):
         for model in typing.get_args(typing.get_args(union)[0]):

@@ -24,13 +24,19 @@ Conventions
 
 References
 ----------
-* D. P. Mitchell and A. N. Netravali, "Reconstruction filters in computer
-  graphics", SIGGRAPH 1988 (Mitchell / Catmull-Rom / cubic B-spline family).
-* J. F. Kaiser, "Nonrecursive digital filter design using the I0-sinh window
-  function", Proc. IEEE ISCAS 1974; numpy.kaiser documentation.
-* C. E. Duchon, "Lanczos filtering in one and two dimensions", J. Appl.
-  Meteorology 18, 1979; K. Turkowski, "Filters for common resampling tasks",
-  Graphics Gems I, 1990.
+Mitchell, D. P. & Netravali, A. N. (1988). Reconstruction filters in computer graphics. *Computer
+Graphics (SIGGRAPH '88)*, 22(4), 221–228. https://doi.org/10.1145/378456.378514 (the Mitchell /
+Catmull-Rom / cubic B-spline family).
+
+Kaiser, J. F. (1974). Nonrecursive digital filter design using the I₀-sinh window function.
+*Proceedings of the IEEE International Symposium on Circuits and Systems (ISCAS '74)*, 20–23; and the
+numpy.kaiser documentation.
+
+Duchon, C. E. (1979). Lanczos filtering in one and two dimensions. *Journal of Applied Meteorology*,
+18(8), 1016–1022. https://doi.org/10.1175/1520-0450(1979)018<1016:LFIOAT>2.0.CO;2
+
+Turkowski, K. (1990). Filters for common resampling tasks. In A. S. Glassner (Ed.), *Graphics Gems*,
+147–165. Academic Press.
 """
 
 from __future__ import annotations
@@ -41,12 +47,14 @@ import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, TypeAlias, cast
 
 import numpy as np
+import numpy.typing as npt
 from scipy import integrate, special
 
 __all__ = [
+    "FilterValue",
     "Filter",
     "Box",
     "Tent",
@@ -59,6 +67,9 @@ __all__ = [
     "make_filter",
     "FILTER_NAMES",
 ]
+
+#: What a filter returns: an array, or a numpy scalar for scalar input.
+FilterValue: TypeAlias = np.ndarray | np.floating[Any]
 
 # Quadrature tolerances used everywhere (absolute / relative).
 _EPSABS = 1e-14
@@ -116,10 +127,12 @@ def _output_dtype(*arrays: np.ndarray) -> np.dtype:
     return np.dtype(np.float64)
 
 
-def _finish(values: np.ndarray, dtype: np.dtype):
+def _finish(values: np.ndarray, dtype: np.dtype) -> FilterValue:
     """Cast float64 ``values`` to ``dtype``; unwrap 0-d arrays to scalars."""
     out = np.asarray(values, dtype=dtype)
-    return out[()] if out.ndim == 0 else out
+    if out.ndim == 0:
+        return cast(np.floating[Any], out[()])
+    return out
 
 
 def _quad_segments(
@@ -128,7 +141,7 @@ def _quad_segments(
     *,
     epsabs: float = _EPSABS,
     epsrel: float = _EPSREL,
-    **kw,
+    **kw: Any,
 ) -> float:
     """Sum of :func:`scipy.integrate.quad` over consecutive ``breaks``.
 
@@ -143,7 +156,7 @@ def _quad_segments(
     return total
 
 
-def kaiser_window(x, half_width: float, beta: float) -> np.ndarray:
+def kaiser_window(x: npt.ArrayLike, half_width: float, beta: float) -> np.ndarray:
     """Continuous Kaiser window (Kaiser 1974; numpy.kaiser documentation).
 
     ``w(x) = I0(beta * sqrt(1 - (x / half_width)**2)) / I0(beta)`` for
@@ -165,13 +178,14 @@ def kaiser_window(x, half_width: float, beta: float) -> np.ndarray:
     ``numpy.kaiser(M, beta)[n] == kaiser_window(n - (M - 1) / 2, (M - 1) / 2, beta)``.
     Returns float64.
     """
-    x = np.abs(np.asarray(x, dtype=np.float64))
-    t = x / half_width
+    ax = np.abs(np.asarray(x, dtype=np.float64))
+    t = ax / half_width
     inside = t <= 1.0
     s = np.where(inside, (1.0 - t) * (1.0 + t), 0.0)  # 1 - t^2 without cancellation
     a = beta * np.sqrt(np.clip(s, 0.0, None))
     w = special.i0e(a) / special.i0e(beta) * np.exp(a - beta)
-    return np.where(inside, w, 0.0)
+    out: np.ndarray = np.where(inside, w, 0.0)
+    return out
 
 
 # --------------------------------------------------------------------------
@@ -197,7 +211,19 @@ class Filter:
     #: "analytic" or "numerical": how :meth:`frequency_response` is computed.
     frequency_response_method: str = "numerical"
 
-    radius: float  # samples; a dataclass field or a property in subclasses
+    @property
+    def radius(self) -> float:  # pragma: no cover - abstract
+        """Support radius in samples: a dataclass field or a property in subclasses."""
+        raise NotImplementedError
+
+    def parameters(self) -> dict[str, Any]:
+        """The filter's parameters (its dataclass fields, in order) and their values."""
+        return {fl.name: getattr(self, fl.name) for fl in dataclasses.fields(cast(Any, self))}
+
+    @classmethod
+    def parameter_names(cls) -> list[str]:
+        """Names of the filter's parameters (its dataclass fields, in order)."""
+        return [fl.name for fl in dataclasses.fields(cast(Any, cls))]
 
     # ---- to be provided by subclasses ----------------------------------
     def _raw(self, ax: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
@@ -236,7 +262,7 @@ class Filter:
     def _h_scalar(self, t: float) -> float:
         return float(self._raw(np.asarray(abs(t), dtype=np.float64))) / self.norm
 
-    def __call__(self, x):
+    def __call__(self, x: npt.ArrayLike) -> FilterValue:
         """Normalised kernel ``h(x)``.
 
         Parameters
@@ -287,7 +313,7 @@ class Filter:
             )
         return signed
 
-    def evaluate_2d(self, x, y, form: str = "separable"):
+    def evaluate_2d(self, x: npt.ArrayLike, y: npt.ArrayLike, form: str = "separable") -> FilterValue:
         """2-D kernel at positions ``(x, y)`` (samples; broadcast together).
 
         Parameters
@@ -316,7 +342,7 @@ class Filter:
         return _finish(out, dtype)
 
     # ---- frequency domain ---------------------------------------------
-    def numerical_frequency_response(self, f):
+    def numerical_frequency_response(self, f: npt.ArrayLike) -> FilterValue:
         """``H(f) = 2 int_0^R h(x) cos(2 pi f x) dx`` by adaptive quadrature.
 
         Uses :func:`scipy.integrate.quad` with ``weight="cos"`` (QUADPACK
@@ -352,7 +378,7 @@ class Filter:
     def _analytic_frequency_response(self, f: np.ndarray) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
-    def frequency_response(self, f):
+    def frequency_response(self, f: npt.ArrayLike) -> FilterValue:
         """Real frequency response ``H(f)``; ``H(0) = 1``.
 
         Parameters
@@ -399,17 +425,17 @@ class Box(Filter):
     name = "box"
     frequency_response_method = "analytic"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "radius", _check_param(self.name, "radius", self.radius, minimum=0.0))
 
-    def _raw(self, ax):
+    def _raw(self, ax: np.ndarray) -> np.ndarray:
         r = self.radius
         return np.where(ax < r, 1.0, np.where(ax == r, 0.5, 0.0))
 
-    def _normalisation(self):
+    def _normalisation(self) -> float:
         return 2.0 * self.radius
 
-    def _analytic_frequency_response(self, f):
+    def _analytic_frequency_response(self, f: np.ndarray) -> np.ndarray:
         return np.sinc(2.0 * self.radius * f)
 
 
@@ -433,16 +459,16 @@ class Tent(Filter):
     name = "tent"
     frequency_response_method = "analytic"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "radius", _check_param(self.name, "radius", self.radius, minimum=0.0))
 
-    def _raw(self, ax):
+    def _raw(self, ax: np.ndarray) -> np.ndarray:
         return np.clip(1.0 - ax / self.radius, 0.0, None)
 
-    def _normalisation(self):
+    def _normalisation(self) -> float:
         return self.radius
 
-    def _analytic_frequency_response(self, f):
+    def _analytic_frequency_response(self, f: np.ndarray) -> np.ndarray:
         return np.sinc(self.radius * f) ** 2
 
 
@@ -466,25 +492,26 @@ class Gaussian(Filter):
     """
 
     sigma: float = 0.5
-    radius: float | None = None
+    # None means 4σ: __post_init__ replaces it by the float, so every method sees a float
+    radius: float = None  # type: ignore[assignment]
 
     name = "gaussian"
     frequency_response_method = "numerical"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         s = _check_param(self.name, "sigma", self.sigma, minimum=0.0)
         object.__setattr__(self, "sigma", s)
         r = 4.0 * s if self.radius is None else _check_param(self.name, "radius", self.radius, minimum=0.0)
         object.__setattr__(self, "radius", r)
 
-    def _raw(self, ax):
+    def _raw(self, ax: np.ndarray) -> np.ndarray:
         return np.where(ax <= self.radius, np.exp(-0.5 * (ax / self.sigma) ** 2), 0.0)
 
-    def _normalisation(self):
+    def _normalisation(self) -> float:
         s = self.sigma
         return s * math.sqrt(2.0 * math.pi) * math.erf(self.radius / (s * math.sqrt(2.0)))
 
-    def _breaks(self):
+    def _breaks(self) -> list[float]:
         n = int(math.floor(self.radius / self.sigma))
         b = [k * self.sigma for k in range(n + 1)]
         if self.radius > b[-1]:
@@ -522,7 +549,7 @@ class Mitchell(Filter):
     name = "mitchell"
     frequency_response_method = "numerical"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "B", _check_param(self.name, "B", self.B))
         object.__setattr__(self, "C", _check_param(self.name, "C", self.C))
 
@@ -546,17 +573,17 @@ class Mitchell(Filter):
         """Mitchell-Netravali recommended filter, (B, C) = (1/3, 1/3)."""
         return cls(1.0 / 3.0, 1.0 / 3.0)
 
-    def _raw(self, ax):
+    def _raw(self, ax: np.ndarray) -> np.ndarray:
         B, C = self.B, self.C
         inner = (((12.0 - 9.0 * B - 6.0 * C) * ax + (-18.0 + 12.0 * B + 6.0 * C)) * ax * ax + (6.0 - 2.0 * B)) / 6.0
         u = 2.0 - ax
         outer = u * u * ((B + 6.0 * C) * u - 6.0 * C) / 6.0
         return np.where(ax < 1.0, inner, np.where(ax < 2.0, outer, 0.0))
 
-    def _normalisation(self):
+    def _normalisation(self) -> float:
         return 1.0
 
-    def _breaks(self):
+    def _breaks(self) -> list[float]:
         return [0.0, 1.0, 2.0]
 
 
@@ -582,7 +609,7 @@ class Lanczos(Filter):
     name = "lanczos"
     frequency_response_method = "numerical"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "a", _check_param(self.name, "a", self.a, minimum=1.0, inclusive=True))
 
     @property
@@ -590,10 +617,10 @@ class Lanczos(Filter):
         """Support radius: ``a`` samples."""
         return self.a
 
-    def _raw(self, ax):
+    def _raw(self, ax: np.ndarray) -> np.ndarray:
         return np.where(ax < self.a, np.sinc(ax) * np.sinc(ax / self.a), 0.0)
 
-    def _breaks(self):
+    def _breaks(self) -> list[float]:
         b = [float(k) for k in range(int(math.floor(self.a)) + 1)]
         if self.a > b[-1]:
             b.append(self.a)
@@ -624,7 +651,7 @@ class KaiserSinc(Filter):
     name = "kaiser_sinc"
     frequency_response_method = "numerical"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "half_width", _check_param(self.name, "half_width", self.half_width, minimum=0.0))
         object.__setattr__(self, "beta", _check_param(self.name, "beta", self.beta, minimum=0.0, inclusive=True))
 
@@ -633,14 +660,15 @@ class KaiserSinc(Filter):
         """Support radius: ``half_width`` samples."""
         return self.half_width
 
-    def window(self, x) -> np.ndarray:
+    def window(self, x: npt.ArrayLike) -> np.ndarray:
         """Un-normalised Kaiser window at ``x`` (samples); 1 at the centre."""
         return kaiser_window(x, self.half_width, self.beta)
 
-    def _raw(self, ax):
-        return np.sinc(ax) * kaiser_window(ax, self.half_width, self.beta)
+    def _raw(self, ax: np.ndarray) -> np.ndarray:
+        result: np.ndarray = np.sinc(ax) * kaiser_window(ax, self.half_width, self.beta)
+        return result
 
-    def _breaks(self):
+    def _breaks(self) -> list[float]:
         hw = self.half_width
         b = [float(k) for k in range(int(math.floor(hw)) + 1)]
         if hw > b[-1]:
@@ -671,39 +699,40 @@ class Sinc(Filter):
     name = "sinc"
     frequency_response_method = "analytic"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "radius", _check_param(self.name, "radius", self.radius, minimum=0.0))
 
     @property
     def warnings(self) -> tuple[str, ...]:
         return (f"ideal sinc truncated at radius {self.radius:g} samples; true sinc has infinite extent",)
 
-    def _raw(self, ax):
+    def _raw(self, ax: np.ndarray) -> np.ndarray:
         return np.where(ax <= self.radius, np.sinc(ax), 0.0)
 
-    def _normalisation(self):
+    def _normalisation(self) -> float:
         si, _ = special.sici(math.pi * self.radius)
         return 2.0 * float(si) / math.pi
 
-    def _breaks(self):
+    def _breaks(self) -> list[float]:
         R = self.radius
         b = [float(k) for k in range(int(math.floor(R)) + 1)]
         if R > b[-1]:
             b.append(R)
         return b
 
-    def _analytic_frequency_response(self, f):
+    def _analytic_frequency_response(self, f: np.ndarray) -> np.ndarray:
         R = self.radius
         s1, _ = special.sici(math.pi * R * (1.0 + 2.0 * f))
         s2, _ = special.sici(math.pi * R * (1.0 - 2.0 * f))
-        return (s1 + s2) / (math.pi * self.norm)
+        result: np.ndarray = (s1 + s2) / (math.pi * self.norm)
+        return result
 
 
 # --------------------------------------------------------------------------
 # registry
 # --------------------------------------------------------------------------
 # name -> (class, fixed parameters or None)
-_REGISTRY: dict[str, tuple[type, dict[str, float] | None]] = {
+_REGISTRY: dict[str, tuple[type[Filter], dict[str, float] | None]] = {
     "box": (Box, None),
     "tent": (Tent, None),
     "gaussian": (Gaussian, None),
@@ -720,7 +749,7 @@ _REGISTRY: dict[str, tuple[type, dict[str, float] | None]] = {
 FILTER_NAMES: tuple[str, ...] = tuple(_REGISTRY)
 
 
-def make_filter(name: str, **params) -> Filter:
+def make_filter(name: str, **params: Any) -> Filter:
     """Build a filter by registry name.
 
     Parameters
@@ -752,7 +781,7 @@ def make_filter(name: str, **params) -> Filter:
                 f"use make_filter('mitchell', B=..., C=...) instead"
             )
         return cls(**fixed)
-    allowed = [fl.name for fl in dataclasses.fields(cls)]
+    allowed = cls.parameter_names()
     unknown = sorted(set(params) - set(allowed))
     if unknown:
         raise ValueError(

@@ -1,7 +1,13 @@
 """Cost limits: how much work one request may ask for, checked before anything large is allocated.
 
 The values come from the application's settings (:class:`service.app.settings.Settings`, which reads
-them once from ``SENSORIUM_<FIELD>`` environment variables); the engine only reads them.
+them once from ``SENSORIUM_<FIELD>`` environment variables); the engine only reads them.  A request
+over a limit is refused with :class:`service.engine.errors.LimitError` (HTTP 413, RFC 9110 §15.5.14).
+
+References
+----------
+Fielding, R., Nottingham, M. & Reschke, J. (Eds.) (2022). HTTP Semantics. RFC 9110, Internet Engineering
+Task Force. https://doi.org/10.17487/RFC9110
 """
 
 from __future__ import annotations

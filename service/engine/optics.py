@@ -19,6 +19,20 @@ focus at sensor position p images the scene point p·d/s_i.
 
 Weights are normalised by the on-axis throughput G₀ (sr), so a uniform scene of radiance L
 gives filtered radiance L at the optical axis and L·(relative illumination) off axis.
+
+References
+----------
+European Machine Vision Association (2021). EMVA Standard 1288: Standard for Characterization of Image
+Sensors and Cameras, Release 4.0 Linear. https://www.emva.org/standards-technology/emva-1288/
+
+Shirley, P. & Chiu, K. (1997). A low distortion map between disk and square. *Journal of Graphics
+Tools*, 2(3), 45–52. https://doi.org/10.1080/10867651.1997.10487479
+
+Modest, M. F. (2013). *Radiative Heat Transfer*, 3rd ed., Appendix D (configuration factors). Academic
+Press. https://doi.org/10.1016/C2010-0-65874-3
+
+Born, M. & Wolf, E. (1999). *Principles of Optics*, 7th ed.
+Cambridge University Press. https://doi.org/10.1017/CBO9781139644181
 """
 
 from __future__ import annotations
@@ -27,9 +41,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
+
+__all__ = ["CameraPose", "Contact", "Pinhole", "ThinLens", "concentric_disk", "disk_irradiance_factor"]
 
 
-def concentric_disk(u, v):
+def concentric_disk(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shirley–Chiu concentric map of the unit square to the unit disk (area-preserving).
 
     Returns (x, y) on the unit disk; uniform u, v give uniform points (pdf 1/π).
@@ -44,15 +61,17 @@ def concentric_disk(u, v):
     return r * np.cos(phi), r * np.sin(phi)
 
 
-def disk_irradiance_factor(h, s, a):
+def disk_irradiance_factor(h: npt.ArrayLike, s: float, a: float) -> np.ndarray:
     """Exact ∫_disk cos θ_s cos θ_l / r² dA for a disk of radius a parallel to, and at distance s from,
-    a point offset h from the disk's axis (the configuration factor × π of a disk to a parallel element;
-    Modest, Radiative Heat Transfer, Appendix D, differential element to parallel coaxial-offset disk):  (π/2)·[1 − (s² + h² − a²)/sqrt((s² + h² + a²)² − 4h²a²)], in steradians.
+    a point offset h from the disk's axis (all metres): the configuration factor × π of a disk to a parallel
+    element (Modest 2013, Appendix D, differential element to parallel coaxial-offset disk),
+    (π/2)·[1 − (s² + h² − a²)/sqrt((s² + h² + a²)² − 4h²a²)], in steradians.
     """
     h = np.asarray(h, dtype=np.float64)
     num = s * s + h * h - a * a
     den = np.sqrt((s * s + h * h + a * a) ** 2 - 4.0 * h * h * a * a)
-    return 0.5 * math.pi * (1.0 - num / den)
+    out: np.ndarray = 0.5 * math.pi * (1.0 - num / den)
+    return out
 
 
 @dataclass(frozen=True)
@@ -70,11 +89,14 @@ class Contact:
             return math.pi
         return math.pi / (1.0 + 4.0 * self.f_number**2)
 
-    def map(self, xs, ys, u_pupil=None):
+    def map(
+        self, xs: np.ndarray, ys: np.ndarray, u_pupil: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, None]:
         """Scene points and relative weights for sensor points (identity, weight None = 1)."""
         return xs, ys, None
 
-    def airy_f_number(self):
+    def airy_f_number(self) -> float | None:
+        """The collection cone's f-number (None: the hemisphere)."""
         return self.f_number
 
 
@@ -98,6 +120,7 @@ class ThinLens:
 
     @property
     def pupil_radius_m(self) -> float:
+        """a = f/(2N), metres."""
         return 0.5 * self.focal_length_m / self.f_number
 
     @property
@@ -112,7 +135,8 @@ class ThinLens:
         return self.scene_distance_m / self.image_distance_m
 
     def blur_diameter_m(self) -> float:
-        """Geometric defocus blur-circle diameter on the sensor (m): 2a·|s_i − s_d|/s_d, s_d the scene plane's image distance."""
+        """Geometric defocus blur-circle diameter on the sensor (m): 2a·|s_i − s_d|/s_d, s_d the scene plane's
+        image distance."""
         a, si = self.pupil_radius_m, self.image_distance_m
         d = self.scene_distance_m
         if math.isinf(self.focus_distance_m):
@@ -120,8 +144,13 @@ class ThinLens:
         s_img = 1.0 / (1.0 / self.focal_length_m - 1.0 / d)  # image distance of the scene plane
         return 2 * a * abs(si - s_img) / s_img
 
-    def map(self, xs, ys, u_pupil):
-        """Scene points (metres on the scene plane, upright) and weights cos⁴θ·πa²/s_i² / G₀."""
+    def map(
+        self, xs: np.ndarray, ys: np.ndarray, u_pupil: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Scene points (metres on the scene plane, upright) and weights cos⁴θ·πa²/s_i² / G₀ for sensor points
+        (m) and pupil samples ``u_pupil`` (..., 2) in [0, 1)² (required: ValueError without)."""
+        if u_pupil is None:
+            raise ValueError("a thin lens maps through pupil samples: u_pupil is required")
         a, si, d = self.pupil_radius_m, self.image_distance_m, self.scene_distance_m
         lx, ly = concentric_disk(u_pupil[..., 0], u_pupil[..., 1])
         lx *= a
@@ -145,7 +174,9 @@ class ThinLens:
         # present upright: scene coordinates with the same handedness as the sensor's
         return qx, qy, w
 
-    def rays(self, xs, ys, u_pupil):
+    def rays(
+        self, xs: np.ndarray, ys: np.ndarray, u_pupil: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rays leaving the lens in camera coordinates (metres; x right, y up as presented, z forward).
 
         The sensor point (xs, ys) (upright presentation; physically at (−xs, −ys, −s_i)) and the lens
@@ -153,8 +184,10 @@ class ThinLens:
         point (xs·s_o/s_i, ys·s_o/s_i, s_o) on the focus plane, or parallel to the chief ray
         (xs, ys, s_i) when focused at infinity.  Returns (origins (..., 3), unit directions (..., 3),
         weights): the same cos⁴θ·πa²/s_i² / G₀ as :meth:`map`, which this ray meets on the plane
-        z = scene_distance_m.
+        z = scene_distance_m.  ``u_pupil`` is required (ValueError without).
         """
+        if u_pupil is None:
+            raise ValueError("a thin lens traces rays through pupil samples: u_pupil is required")
         a, si = self.pupil_radius_m, self.image_distance_m
         lx, ly = concentric_disk(u_pupil[..., 0], u_pupil[..., 1])
         lx = lx * a
@@ -173,7 +206,7 @@ class ThinLens:
         o = np.stack(np.broadcast_arrays(lx, ly, np.zeros(np.shape(lx))), axis=-1)
         return o, d, w
 
-    def airy_f_number(self):
+    def airy_f_number(self) -> float:
         """Working f-number s_i/(2a) for the Airy pattern."""
         return self.image_distance_m / (2 * self.pupil_radius_m)
 
@@ -190,10 +223,12 @@ class Pinhole:
 
     @property
     def image_distance_m(self) -> float:
+        """Pinhole-to-sensor distance f, metres."""
         return self.focal_length_m
 
     @property
     def pupil_radius_m(self) -> float:
+        """a = f/(2N), metres."""
         return 0.5 * self.focal_length_m / self.f_number
 
     @property
@@ -204,15 +239,21 @@ class Pinhole:
 
     @property
     def magnification(self) -> float:
+        """Scene metres per sensor metre, d/f."""
         return self.scene_distance_m / self.focal_length_m
 
-    def map(self, xs, ys, u_pupil=None):
+    def map(
+        self, xs: np.ndarray, ys: np.ndarray, u_pupil: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Scene points (m) of the chief rays and their weights cos⁴θ (relative to on-axis)."""
         f, d = self.focal_length_m, self.scene_distance_m
         r2 = xs * xs + ys * ys + f * f
         w = (f * f / r2) ** 2  # cos⁴θ of the chief ray, relative to on-axis
         return xs * (d / f), ys * (d / f), w
 
-    def rays(self, xs, ys, u_pupil=None):
+    def rays(
+        self, xs: np.ndarray, ys: np.ndarray, u_pupil: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Chief rays through the pinhole in camera coordinates (metres; x right, y up as presented,
         z forward): origin 0, unit direction ∝ (xs, ys, f), weight cos⁴θ (as :meth:`map`)."""
         f = self.focal_length_m
@@ -221,7 +262,8 @@ class Pinhole:
         d = np.stack(np.broadcast_arrays(xs, ys, np.full(np.shape(xs), f)), axis=-1) / np.sqrt(r2)[..., None]
         return np.zeros_like(d), d, w
 
-    def airy_f_number(self):
+    def airy_f_number(self) -> float:
+        """The pinhole's f-number."""
         return self.f_number
 
 
@@ -250,7 +292,7 @@ class CameraPose:
         right /= n
         return np.stack([right, np.cross(right, fwd), fwd], axis=1)
 
-    def to_world(self, origins, directions):
+    def to_world(self, origins: npt.ArrayLike, directions: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Camera-coordinate ray origins (metres) and directions (..., 3) to world coordinates."""
         m = self.basis()
         return np.asarray(origins) @ m.T + np.asarray(self.origin, dtype=np.float64), np.asarray(directions) @ m.T

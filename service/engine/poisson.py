@@ -11,7 +11,7 @@
     a fixed phase order, so no phase artefact). θ ≈ 0.49; about 1.1·10⁶ points per second at
     10⁶ points (benchmarks/bench_poisson.py).
 
-``"parallel"`` (default, the fastest here, maximal)
+``"parallel"`` (maximal)
     Parallel dart throwing on a background grid processed in phase groups (Wei 2008,
     "Parallel Poisson disk sampling", SIGGRAPH) followed by the cell refinement of Ebeida et
     al. (2012, "A simple algorithm for maximal Poisson-disk sampling in high dimensions",
@@ -41,7 +41,7 @@
     (:func:`bridson_compiled`), with the vectorised-Python loop as the fallback.  Not maximal:
     it stops when every point has been retired, leaving a few small gaps.
 ``"dart"``
-    Classic dart throwing (Cook 1986; Dippé & Wold 1985; the lecture's algorithm) with a fixed
+    Classic dart throwing (Cook 1986; Dippé & Wold 1985) with a fixed
     r: uniform darts, each accepted if at distance ≥ r from all accepted ones, until
     ``patience`` darts in a row have been rejected.  Darts are thrown in vectorised batches and
     the survivors of a batch are resolved in dart order, so the result is exactly that of the
@@ -59,16 +59,49 @@ it keeps a precomputed periodic dart-throwing pattern of exactly ``per_replicate
 (radius shrunk until that many fit) and a random toroidal shift per photosite and replicate.
 
 Units: positions and radii are in units of the square's side (dimensionless).
+
+References
+----------
+Wei, L.-Y. (2008). Parallel Poisson disk sampling. *ACM Transactions on Graphics (SIGGRAPH 2008)*,
+27(3), 20:1–20:9. https://doi.org/10.1145/1360612.1360619
+
+Ebeida, M. S., Mitchell, S. A., Patney, A., Davidson, A. A. & Owens, J. D. (2012). A simple algorithm for
+maximal Poisson-disk sampling in high dimensions. *Computer Graphics Forum (Eurographics 2012)*, 31(2),
+785–794. https://doi.org/10.1111/j.1467-8659.2012.03059.x
+
+Bridson, R. (2007). Fast Poisson disk sampling in arbitrary dimensions. *ACM SIGGRAPH 2007 Sketches*,
+22. https://doi.org/10.1145/1278780.1278807
+
+Cook, R. L. (1986). Stochastic sampling in computer graphics. *ACM Transactions on Graphics*, 5(1),
+51–72. https://doi.org/10.1145/7529.8927
+
+Dippé, M. A. Z. & Wold, E. H. (1985). Antialiasing through stochastic sampling. *Computer Graphics
+(SIGGRAPH '85)*, 19(3), 69–78. https://doi.org/10.1145/325165.325182
+
+Hinrichsen, E. L., Feder, J. & Jøssang, T. (1986). Geometry of random sequential adsorption. *Journal of
+Statistical Physics*, 44(5–6), 793–827. https://doi.org/10.1007/BF01011908
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from service.engine.errors import InputError
+
+__all__ = [
+    "MAX_RADIUS",
+    "METHODS",
+    "PACKING_FRACTION",
+    "PoissonDiskSet",
+    "bridson_compiled",
+    "cells_compiled",
+    "poisson_disk_points",
+    "radius_for_count",
+]
 
 METHODS = ("cells", "parallel", "bridson", "dart")
 
@@ -105,6 +138,7 @@ class PoissonDiskSet:
 
     @property
     def count(self) -> int:
+        """Number of points N."""
         return int(self.points.shape[0])
 
 
@@ -149,6 +183,7 @@ def poisson_disk_points(
         if isinstance(count, bool) or int(count) != count or count < 16:
             raise InputError("count", f"count must be an integer ≥ 16, got {count!r}")
         radius = radius_for_count(int(count), method)
+    assert radius is not None  # exactly one of count and radius was given
     r = float(radius)
     if not (math.isfinite(r) and 0.0 < r <= MAX_RADIUS):
         raise InputError("radius", f"radius must lie in (0, {MAX_RADIUS}] (units of the square's side), got {radius!r}")
@@ -175,7 +210,7 @@ class _Grid:
     slice.  Empty cells hold :data:`_SENTINEL`; with ``periodic`` the pads are copies of the
     opposite interior cells shifted by ±1 (so plain Euclidean distances are toroidal)."""
 
-    def __init__(self, r: float, periodic: bool):
+    def __init__(self, r: float, periodic: bool) -> None:
         g = int(math.ceil(math.sqrt(2.0) / r * (1.0 + 1e-12)))
         if periodic:
             g = 3 * int(math.ceil(g / 3))  # phase groups must tile the torus
@@ -200,6 +235,7 @@ class _Grid:
         self.flat_offsets = np.array([di * P + dj for di, dj in self.offsets], dtype=np.int64)
 
     def refresh_pads(self) -> None:
+        """Copy the interior's edge cells into the opposite pads (periodic grids)."""
         if not self.periodic:
             return
         g = self.g
@@ -211,6 +247,7 @@ class _Grid:
             a[:, g + 2 : g + 4] = a[:, 2:4] + shift
 
     def points(self) -> np.ndarray:
+        """The stored points (N, 2), row by row."""
         g = self.g
         x = self.px[2 : g + 2, 2 : g + 2]
         y = self.py[2 : g + 2, 2 : g + 2]
@@ -254,7 +291,7 @@ def _full_grid_round(G: _Grid, rng: np.random.Generator) -> None:
     slices of the padded grid, in blocks of rows that keep the temporaries in cache)."""
     g, c, r2 = G.g, G.c, G.r2
     px, py = G.px, G.py
-    filled: set = set()
+    filled: set[tuple[int, int]] = set()
     block = 48
     for a in range(3):
         for b in range(3):
@@ -292,7 +329,7 @@ def _full_grid_round(G: _Grid, rng: np.random.Generator) -> None:
             G.refresh_pads()
 
 
-def _disk_table(G: _Grid, upar: np.ndarray):
+def _disk_table(G: _Grid, upar: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each parent cell, the stored points whose disk meets the cell, in cell-local
     coordinates ((x − x_cell)/c, float32), as a (width, n) table padded with far-away values;
     and whether one disk covers the whole cell."""
@@ -349,7 +386,7 @@ def _disk_table(G: _Grid, upar: np.ndarray):
     return tx, ty, covered
 
 
-def _runs(parent: np.ndarray):
+def _runs(parent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start of each run of equal parents (the arrays are sorted by parent) and run index of each entry."""
     head = np.empty(parent.size, dtype=bool)
     head[0] = True
@@ -393,7 +430,7 @@ def _refine(G: _Grid, rng: np.random.Generator, max_level: int = 16, darts: int 
                 rk = run[k]
                 xc = ((sj[k] + 0.5) * inv).astype(np.float32)
                 yc = ((si[k] + 0.5) * inv).astype(np.float32)
-                acc = None
+                acc: np.ndarray | None = None
                 for w in range(width):
                     dx = np.abs(tx[w, rk] - xc)
                     dx += h
@@ -406,6 +443,7 @@ def _refine(G: _Grid, rng: np.random.Generator, max_level: int = 16, darts: int 
                         acc = dx
                     else:
                         np.minimum(acc, dx, out=acc)
+                assert acc is not None  # width ≥ 1 (_disk_table)
                 keep[k] = acc >= R2
         parent, si, sj, run = parent[keep], si[keep], sj[keep], run[keep]
         if parent.size == 0:
@@ -441,6 +479,7 @@ def _refine(G: _Grid, rng: np.random.Generator, max_level: int = 16, darts: int 
                     acc = dx
                 else:
                     np.minimum(acc, dx, out=acc)
+            assert acc is not None  # width ≥ 1 (_disk_table)
             ok = acc >= R2
             first = np.argmax(ok, axis=1)
             j = np.arange(e - s)
@@ -481,9 +520,9 @@ def _bridson(r: float, rng: np.random.Generator, periodic: bool, k: int) -> np.n
     pyf = G.py.reshape(-1)
     offs = np.concatenate([[0], G.flat_offsets])
     r2 = G.r2
-    pts = []
+    pts: list[tuple[float, float]] = []
 
-    def insert(x, y):
+    def insert(x: float, y: float) -> None:
         ix, iy = int(x * g), int(y * g)
         ix, iy = min(ix, g - 1), min(iy, g - 1)
         f = (iy + 2) * P + (ix + 2)
@@ -548,8 +587,8 @@ def _dart(r: float, rng: np.random.Generator, periodic: bool, patience: int) -> 
         cand = np.nonzero(ok)[0]
         # resolve the survivors in dart order (exactly the sequential process)
         last = -1
-        for j in cand:
-            j = int(j)
+        for jc in cand:
+            j = int(jc)
             x, y = u[j]
             fj = int(flat[j])
             nbj = fj + offs
@@ -590,7 +629,7 @@ def _mirror(G: _Grid, f: int, x: float, y: float) -> None:
 
 
 # ------------------------------------------------------------------------------ Bridson, compiled
-def _offsets21_py(P):  # pragma: no cover - compiled by numba below
+def _offsets21_py(P: int) -> np.ndarray:  # pragma: no cover - compiled by numba below
     """Flat offsets of the 21 cells (5 × 5 without corners) that can hold a point closer than r to a point of
     the centre cell, on a padded grid of row length P (cells of side ≤ r/√2)."""
     offs = np.empty(21, dtype=np.int64)
@@ -604,7 +643,9 @@ def _offsets21_py(P):  # pragma: no cover - compiled by numba below
     return offs
 
 
-def _clear_py(xy, c, offs, cx, cy, r2):  # pragma: no cover - compiled by numba below
+def _clear_py(
+    xy: np.ndarray, c: int, offs: np.ndarray, cx: float, cy: float, r2: float
+) -> bool:  # pragma: no cover - compiled by numba below
     """True if (cx, cy) is at least r from every point stored around cell c (interleaved x, y per cell)."""
     for j in range(offs.shape[0]):
         q = 2 * (c + offs[j])
@@ -615,7 +656,9 @@ def _clear_py(xy, c, offs, cx, cy, r2):  # pragma: no cover - compiled by numba 
     return True
 
 
-def _store_py(xy, g, P, ix, iy, cx, cy, periodic):  # pragma: no cover - compiled by numba below
+def _store_py(
+    xy: np.ndarray, g: int, P: int, ix: int, iy: int, cx: float, cy: float, periodic: bool
+) -> None:  # pragma: no cover - compiled by numba below
     """Put (cx, cy) into interior cell (ix, iy) of the padded grid; when periodic, also into the ghost
     cells that mirror it across the opposite edges (shifted by ±1, so plain distances are toroidal)."""
     c = (iy + 2) * P + ix + 2
@@ -633,7 +676,9 @@ def _store_py(xy, g, P, ix, iy, cx, cy, periodic):  # pragma: no cover - compile
                     xy[2 * (jy * P + jx) + 1] = cy + sy
 
 
-def _bridson_kernel_py(r, seed, periodic, k, max_points):  # pragma: no cover - compiled by numba below
+def _bridson_kernel_py(
+    r: float, seed: int, periodic: bool, k: int, max_points: int
+) -> np.ndarray:  # pragma: no cover - compiled by numba below
     """Bridson 2007 in compiled form: a background grid of cells r/√2 (padded by two ghost cells per side,
     which mirror the opposite edge when ``periodic``) holding point coordinates, an active list, k candidates
     uniform in area on the annulus [r, 2r) around a random active point; the first candidate clear of every
@@ -695,7 +740,9 @@ def _bridson_kernel_py(r, seed, periodic, k, max_points):  # pragma: no cover - 
     return out
 
 
-def _cells_kernel_py(r, seed, periodic, darts, passes, B):  # pragma: no cover - compiled by numba below
+def _cells_kernel_py(
+    r: float, seed: int, periodic: bool, darts: int, passes: int, B: int
+) -> np.ndarray:  # pragma: no cover - compiled by numba below
     """Grid dart throwing in random order: cells of side ≤ r/√2 (one point each) in blocks of B × B; each
     pass visits the blocks in a random permutation and the cells of each block in a fresh random
     permutation; each empty cell receives up to ``darts`` uniform darts inside it, the first one clear of
@@ -713,7 +760,7 @@ def _cells_kernel_py(r, seed, periodic, darts, passes, B):  # pragma: no cover -
     n = 0
     nb = (g + B - 1) // B
     local = np.arange(B * B)
-    for ps in range(passes):
+    for _ in range(passes):
         border = np.random.permutation(nb * nb)
         for bi in range(nb * nb):
             b = border[bi]
@@ -733,7 +780,7 @@ def _cells_kernel_py(r, seed, periodic, darts, passes, B):  # pragma: no cover -
                 c = (iy + 2) * P + ix + 2
                 if xy[2 * c] > -5.0:
                     continue
-                for d in range(darts):
+                for _ in range(darts):
                     cx = (ix + np.random.random()) * cs
                     cy = (iy + np.random.random()) * cs
                     if _clear(xy, c, offs, cx, cy, r2):
@@ -752,6 +799,8 @@ def _cells_kernel_py(r, seed, periodic, darts, passes, B):  # pragma: no cover -
     return out
 
 
+_bridson_kernel: Callable[[float, int, bool, int, int], np.ndarray] | None
+_cells_kernel: Callable[[float, int, bool, int, int, int], np.ndarray] | None
 try:  # numba compiles the kernel once (cached on disk); without numba the vectorised Python version runs
     import numba as _numba
 

@@ -15,7 +15,57 @@ Owen 1997; L'Ecuyer & Lemieux 2002).  ``random`` has per_replicate = 1.
 Determinism: random numbers come from counter-keyed streams, one per block of
 :data:`BLOCK` photosites, keyed by (seed, stream, block index).  The same request and
 seed therefore give the same bytes on any machine, whatever the tiling, as long as
-tiles start on block boundaries (the integrator guarantees it).
+tiles start on block boundaries (the integrator guarantees it).  Every class satisfies
+:class:`service.engine.protocols.Sampler`.
+
+References
+----------
+Owen, A. B. (1997). Scrambled net variance for integrals of smooth functions. *The Annals of
+Statistics*, 25(4), 1541–1562. https://doi.org/10.1214/aos/1031594731
+
+L'Ecuyer, P. & Lemieux, C. (2002). Recent advances in randomized quasi-Monte Carlo methods. In
+M. Dror, P. L'Ecuyer & F. Szidarovszky (Eds.), *Modeling Uncertainty*, 419–474. Springer.
+https://doi.org/10.1007/0-306-48102-2_20
+
+Mitchell, D. P. (1987). Generating antialiased images at low sampling densities. *Computer Graphics
+(SIGGRAPH '87)*, 21(4), 65–72. https://doi.org/10.1145/37402.37410
+
+Cook, R. L. (1986). Stochastic sampling in computer graphics. *ACM Transactions on Graphics*, 5(1),
+51–72. https://doi.org/10.1145/7529.8927
+
+Dippé, M. A. Z. & Wold, E. H. (1985). Antialiasing through stochastic sampling. *Computer Graphics
+(SIGGRAPH '85)*, 19(3), 69–78. https://doi.org/10.1145/325165.325182
+
+Mitchell, D. P. (1996). Consequences of stratified sampling in graphics. *Proceedings of SIGGRAPH '96*,
+277–280. https://doi.org/10.1145/237170.237265
+
+Cranley, R. & Patterson, T. N. L. (1976). Randomization of number theoretic methods for multiple
+integration. *SIAM Journal on Numerical Analysis*, 13(6), 904–914. https://doi.org/10.1137/0713071
+
+Sobol', I. M. (1967). On the distribution of points in a cube and the approximate evaluation of
+integrals. *USSR Computational Mathematics and Mathematical Physics*, 7(4), 86–112.
+https://doi.org/10.1016/0041-5553(67)90144-9
+
+Joe, S. & Kuo, F. Y. (2008). Constructing Sobol sequences with better two-dimensional projections.
+*SIAM Journal on Scientific Computing*, 30(5), 2635–2654. https://doi.org/10.1137/070709359
+
+Halton, J. H. (1960). On the efficiency of certain quasi-random sequences of points in evaluating
+multi-dimensional integrals. *Numerische Mathematik*, 2, 84–90. https://doi.org/10.1007/BF01386213
+
+Owen, A. B. (2017). A randomized Halton algorithm in R. arXiv:1706.02808.
+https://doi.org/10.48550/arXiv.1706.02808
+
+Burley, B. (2020). Practical hash-based Owen scrambling. *Journal of Computer Graphics Techniques*,
+9(4), 1–20. http://jcgt.org/published/0009/04/01/
+
+Kensler, A. (2013). Correlated multi-jittered sampling. Pixar Technical Memo 13-01.
+https://graphics.pixar.com/library/MultiJitteredSampling/
+
+Chiu, K., Shirley, P. & Wang, C. (1994). Multi-jittered sampling. In P. S. Heckbert (Ed.), *Graphics
+Gems IV*, 370–374. Academic Press.
+
+Pharr, M., Jakob, W. & Humphreys, G. (2016). *Physically Based Rendering: From Theory to Implementation*,
+3rd ed., ch. 7 (sampling and reconstruction). Morgan Kaufmann. https://pbr-book.org/
 """
 
 from __future__ import annotations
@@ -27,6 +77,28 @@ from functools import lru_cache
 import numpy as np
 from scipy.stats import qmc
 
+__all__ = [
+    "BLOCK",
+    "SAMPLER_NAMES",
+    "GridSampler",
+    "HaltonSampler",
+    "JitteredSampler",
+    "MultiJitteredSampler",
+    "OwenSobolSampler",
+    "PoissonDiskSampler",
+    "RandomSampler",
+    "Sampler",
+    "SobolSampler",
+    "block_draw",
+    "cmj_points",
+    "grid_factors",
+    "laine_karras_permutation",
+    "make_sampler",
+    "nested_uniform_scramble",
+    "periodic_poisson_disk",
+    "reverse_bits32",
+]
+
 BLOCK = 1024
 
 SAMPLER_NAMES = ("grid", "random", "jittered", "poisson_disk", "sobol", "halton", "owen_sobol", "multijittered")
@@ -36,7 +108,9 @@ def _block_rng(seed: int, stream: int, block: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), int(stream), int(block)])))
 
 
-def block_draw(first: int, count: int, shape: tuple, seed: int, stream: int, kind: str = "random"):
+def block_draw(
+    first: int, count: int, shape: tuple[int, ...], seed: int, stream: int, kind: str = "random"
+) -> np.ndarray:
     """Per-photosite random draws of ``shape`` for photosites first..first+count-1.
 
     ``kind`` is ``"random"`` (uniform [0, 1) float64) or ``"uint32"``.  ``first`` must be a
@@ -69,7 +143,7 @@ def grid_factors(n: int) -> tuple[int, int]:
     return n // ny, ny
 
 
-def _strata_2d(m: int):
+def _strata_2d(m: int) -> tuple[np.ndarray, np.ndarray]:
     """Lower-left corners and sizes of an nx × ny stratification of the unit square."""
     nx, ny = grid_factors(m)
     i = np.arange(m)
@@ -77,7 +151,9 @@ def _strata_2d(m: int):
     return np.stack([ix / nx, iy / ny], axis=-1), np.array([1.0 / nx, 1.0 / ny])
 
 
-def _pad_dims(u2, first, count, replicates, m, dims, seed, stream):
+def _pad_dims(
+    u2: np.ndarray, first: int, count: int, replicates: int, m: int, dims: int, seed: int, stream: int
+) -> np.ndarray:
     """Extra dimensions beyond 2: 1-D stratified, randomly permuted per photosite and replicate (pbrt's padding)."""
     if dims <= 2:
         return u2[..., :dims]
@@ -103,7 +179,9 @@ class Sampler:
                 return r
         return n if n > 1 else 1
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):  # pragma: no cover - abstract
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
 
@@ -113,17 +191,19 @@ class RandomSampler(Sampler):
     name = "random"
     stream = 1
 
-    def default_replicates(self, n):
+    def default_replicates(self, n: int) -> int:
         return n
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:
         return block_draw(first, count, (replicates, per_replicate, dims), seed, self.stream)
 
 
 class GridSampler(Sampler):
     """Uniform supersampling: cell centres of an nx × ny grid, the same in every photosite.
 
-    Deterministic (no randomisation), so it aliases like the lecture says.  Its
+    Deterministic (no randomisation), so it aliases (Mitchell 1987; Dippé & Wold 1985).  Its
     replicates are interleaved sub-grids (cells split by the parity of their indices);
     their spread is reported as an error indication, not a statistical error.
     """
@@ -132,12 +212,14 @@ class GridSampler(Sampler):
     deterministic = True
     stream = 2
 
-    def default_replicates(self, n):
+    def default_replicates(self, n: int) -> int:
         nx, ny = grid_factors(n)
         r = (2 if nx % 2 == 0 else 1) * (2 if ny % 2 == 0 else 1)
         return r
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:
         n = per_replicate * replicates
         nx, ny = grid_factors(n)
         i = np.arange(n)
@@ -169,7 +251,9 @@ class JitteredSampler(Sampler):
     name = "jittered"
     stream = 3
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:
         corners, size = _strata_2d(per_replicate)
         jit = block_draw(first, count, (replicates, per_replicate, 2), seed, self.stream)
         jit *= size
@@ -184,8 +268,8 @@ def periodic_poisson_disk(m: int, seed: int) -> np.ndarray:
 
     Darts are accepted when their toroidal distance to every accepted point is at least
     r; r starts at 0.75 of the hexagonal-packing distance sqrt(2/(√3 m)) and shrinks by 5 %
-    whenever 200·m darts in a row are rejected (Cook 1986's dart throwing, the lecture's
-    algorithm).  Cached: each photosite then uses a random toroidal shift of it.
+    whenever 200·m darts in a row are rejected (the dart throwing of Cook 1986 and Dippé & Wold
+    1985).  Cached: each photosite then uses a random toroidal shift of it.
     """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x9D15C]))
     r = 0.75 * math.sqrt(2.0 / (math.sqrt(3.0) * m))
@@ -222,7 +306,9 @@ class PoissonDiskSampler(Sampler):
     name = "poisson_disk"
     stream = 4
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:
         base = periodic_poisson_disk(per_replicate, int(seed) & 0xFFFF)
         shift = block_draw(first, count, (replicates, 1, 2), seed, self.stream)
         u2 = base + shift
@@ -235,7 +321,7 @@ def _sobol_base(m: int, dims: int, seed: int) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # balance warning for m not a power of 2
         eng = qmc.Sobol(d=dims, scramble=True, seed=np.random.default_rng([int(seed), 0x50B0]))
-        u = eng.random(m)
+        u: np.ndarray = eng.random(m)
     return np.floor(u * 2.0**32).astype(np.uint64).astype(np.uint32)
 
 
@@ -247,11 +333,14 @@ class SobolSampler(Sampler):
     name = "sobol"
     stream = 5
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:
         base = _sobol_base(per_replicate, dims, int(seed) & 0xFFFFFFFF)
         shift = block_draw(first, count, (replicates, 1, dims), seed, self.stream, kind="uint32")
         bits = np.bitwise_xor(base, shift)
-        return (bits.astype(np.float64) + 0.5) * (1.0 / 2.0**32)
+        result: np.ndarray = (bits.astype(np.float64) + 0.5) * (1.0 / 2.0**32)
+        return result
 
 
 # ---------------------------------------------------------------------------------------------
@@ -263,7 +352,7 @@ def _halton_base(m: int, dims: int, seed: int) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # scipy's seed/rng keyword transition
         eng = qmc.Halton(d=dims, scramble=True, seed=np.random.default_rng([int(seed), 0x4A17]))
-        u = eng.random(m)
+        u: np.ndarray = eng.random(m)
     u.setflags(write=False)
     return u
 
@@ -281,10 +370,12 @@ class HaltonSampler(Sampler):
     name = "halton"
     stream = 6
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:
         base = _halton_base(per_replicate, dims, int(seed) & 0xFFFFFFFF)
         shift = block_draw(first, count, (replicates, 1, dims), seed, self.stream)
-        u = base + shift
+        u: np.ndarray = base + shift
         u -= u >= 1.0
         return u
 
@@ -371,7 +462,9 @@ class OwenSobolSampler(Sampler):
     name = "owen_sobol"
     stream = 7
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:
         rev = _sobol_reversed_ints(per_replicate, dims)
         seeds = block_draw(first, count, (replicates, 1, dims), seed, self.stream, kind="uint32")
         bits = reverse_bits32(laine_karras_permutation(rev, seeds))
@@ -415,7 +508,9 @@ class MultiJitteredSampler(Sampler):
     name = "multijittered"
     stream = 8
 
-    def samples(self, first, count, per_replicate, replicates, dims, seed):
+    def samples(
+        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+    ) -> np.ndarray:
         nx, ny = grid_factors(per_replicate)
         kx = block_draw(first, count, (replicates, nx), seed, self.stream + 10)
         ky = block_draw(first, count, (replicates, ny), seed, self.stream + 20)

@@ -9,7 +9,22 @@ wavelength of the sensor's band.
 Every scene declares which of ``time``, ``direction`` and ``wavelength`` it varies
 in, a bound on its local spatial frequency, its radiance range, and where one exists
 an exact mean over axis-aligned rectangles (``box_mean``), the closed form of the
-integral of a box aperture over it.
+integral of a box aperture over it.  Any object with these members is a scene
+(:class:`service.engine.protocols.Scene`); :class:`Scene` is a convenient base.
+
+Test scenes: the zone plate sin(k r²), whose local frequency grows linearly with radius, the classic
+aliasing test image (Glassner 1995), with its box integral in Fresnel integrals (Abramowitz & Stegun
+1964, §7.3); the slanted edge of ISO 12233's e-SFR; checkerboards and sinusoidal gratings.
+
+References
+----------
+Glassner, A. S. (1995). *Principles of Digital Image Synthesis*. Morgan Kaufmann.
+
+Abramowitz, M. & Stegun, I. A. (Eds.) (1964). *Handbook of Mathematical Functions*, §7.3 (Fresnel
+integrals). National Bureau of Standards, Applied Mathematics Series 55.
+
+ISO (2017). ISO 12233:2017, Photography — Electronic still picture imaging — Resolution and spatial
+frequency responses. International Organization for Standardization.
 """
 
 from __future__ import annotations
@@ -20,27 +35,58 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import fresnel
 
+from service.engine.spectra import Spectrum
+
+__all__ = [
+    "Checkerboard",
+    "Flicker",
+    "Grating",
+    "Moving",
+    "Scene",
+    "SceneWrapper",
+    "SlantedEdge",
+    "Spectral",
+    "Uniform",
+    "ZonePlate",
+    "spectral_basis",
+]
+
 
 class Scene:
     """Base class: a vectorised radiance oracle."""
 
-    varies_in: frozenset = frozenset()
-    channels: int = 1
     units: str = "W·sr⁻¹·m⁻²·nm⁻¹"
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):  # pragma: no cover - abstract
+    @property
+    def varies_in(self) -> frozenset[str]:
+        """Dimensions among "time", "direction", "wavelength" the radiance depends on (none: static, grey)."""
+        return frozenset()
+
+    @property
+    def channels(self) -> int:
+        """Values per point returned by :meth:`radiance`."""
+        return 1
+
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:  # pragma: no cover - abstract
         """Spectral radiance (W·sr⁻¹·m⁻²·nm⁻¹) at points x, y (metres)."""
         raise NotImplementedError
 
-    def radiance_range(self) -> tuple[float, float]:
+    def radiance_range(self) -> tuple[float, float]:  # pragma: no cover - abstract
         """(min, max) radiance the scene can take."""
         raise NotImplementedError
 
-    def max_frequency_cycles_per_m(self, half_extent_m) -> float | None:
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         """Highest local spatial frequency (cycles/m) within |x|,|y| ≤ half extents; None if unbounded."""
         return None
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         """Exact mean radiance over rectangles [x0, x1] × [y0, y1] (metres); None if no closed form."""
         return None
 
@@ -51,20 +97,27 @@ class Uniform(Scene):
 
     radiance_value: float
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         return np.full(np.broadcast(x, y).shape, self.radiance_value)
 
-    def radiance_range(self):
+    def radiance_range(self) -> tuple[float, float]:
         return (self.radiance_value, self.radiance_value)
 
-    def max_frequency_cycles_per_m(self, half_extent_m):
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         return 0.0
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         return np.full(np.broadcast(x0, x1, y0, y1).shape, self.radiance_value)
 
 
-def _fresnel_factor(a0, a1, k):
+def _fresnel_factor(a0: np.ndarray, a1: np.ndarray, k: float) -> np.ndarray:
     """∫_{a0}^{a1} exp(i k s²) ds for k > 0 (s in metres), via scipy.special.fresnel.
 
     ∫ e^{iks²} ds = sqrt(π/(2k)) [C(t) + i S(t)], t = s·sqrt(2k/π) (Abramowitz & Stegun 7.3).
@@ -72,12 +125,13 @@ def _fresnel_factor(a0, a1, k):
     scale = math.sqrt(2.0 * k / math.pi)
     s1, c1 = fresnel(a1 * scale)
     s0, c0 = fresnel(a0 * scale)
-    return math.sqrt(math.pi / (2.0 * k)) * ((c1 - c0) + 1j * (s1 - s0))
+    out: np.ndarray = math.sqrt(math.pi / (2.0 * k)) * ((c1 - c0) + 1j * (s1 - s0))
+    return out
 
 
 @dataclass(frozen=True)
 class ZonePlate(Scene):
-    """Zone plate L = offset + amplitude · sin(k (x² + y²)), the seed lecture's test image.
+    """Zone plate L = offset + amplitude · sin(k (x² + y²)), the classic aliasing test image (Glassner 1995).
 
     Parameters
     ----------
@@ -91,18 +145,26 @@ class ZonePlate(Scene):
     amplitude: float = 1.0
     offset: float = 0.0
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
-        return self.offset + self.amplitude * np.sin(self.k * (x * x + y * y))
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
+        result: np.ndarray = self.offset + self.amplitude * np.sin(self.k * (x * x + y * y))
+        return result
 
-    def radiance_range(self):
+    def radiance_range(self) -> tuple[float, float]:
         a = abs(self.amplitude)
         return (self.offset - a, self.offset + a)
 
-    def max_frequency_cycles_per_m(self, half_extent_m):
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         hx, hy = half_extent_m
         return self.k * math.hypot(hx, hy) / math.pi
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         """Exact box mean: Im of the product of two Fresnel factors (see module docs)."""
         x0, x1, y0, y1 = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x0, x1, y0, y1)))
         area = (x1 - x0) * (y1 - y0)
@@ -110,16 +172,18 @@ class ZonePlate(Scene):
             return np.full(area.shape, self.offset)
         fx = _fresnel_factor(x0, x1, self.k)
         fy = _fresnel_factor(y0, y1, self.k)
-        return self.offset + self.amplitude * np.imag(fx * fy) / area
+        result: np.ndarray = self.offset + self.amplitude * np.imag(fx * fy) / area
+        return result
 
 
-def _square_wave_integral(u):
+def _square_wave_integral(u: np.ndarray) -> np.ndarray:
     """∫₀ᵘ q(s) ds for the ±1 square wave q(s) = +1 on [2n, 2n+1), −1 on [2n+1, 2n+2).
 
     A triangle wave of period 2 between 0 and 1; exact and bounded for any u.
     """
     m = np.mod(u, 2.0)
-    return np.where(m < 1.0, m, 2.0 - m)
+    result: np.ndarray = np.where(m < 1.0, m, 2.0 - m)
+    return result
 
 
 @dataclass(frozen=True)
@@ -137,25 +201,33 @@ class Checkerboard(Scene):
     low: float = 0.0
     high: float = 1.0
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         u = np.floor((x - self.phase_m[0]) / self.square_m)
         v = np.floor((y - self.phase_m[1]) / self.square_m)
         even = np.mod(u + v, 2.0) == 0.0
         return np.where(even, self.high, self.low)
 
-    def radiance_range(self):
+    def radiance_range(self) -> tuple[float, float]:
         return (min(self.low, self.high), max(self.low, self.high))
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         s = self.square_m
         px, py = self.phase_m
         gx = _square_wave_integral((x1 - px) / s) - _square_wave_integral((x0 - px) / s)
         gy = _square_wave_integral((y1 - py) / s) - _square_wave_integral((y0 - py) / s)
         q = (gx * gy) * (s * s) / ((x1 - x0) * (y1 - y0))
-        return 0.5 * (self.high + self.low) + 0.5 * (self.high - self.low) * q
+        result: np.ndarray = 0.5 * (self.high + self.low) + 0.5 * (self.high - self.low) * q
+        return result
 
 
-def _mean_ramp(a, b):
+def _mean_ramp(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Mean of max(s, 0) as s runs linearly from a to b; stable for a ≈ b (no division by a − b there)."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
@@ -167,7 +239,9 @@ def _mean_ramp(a, b):
     return np.where(both_pos, 0.5 * (a + b), np.where(crossing, cross, 0.0))
 
 
-def _half_plane_fraction(na, nb, ca, cb, a0, a1, b0, b1):
+def _half_plane_fraction(
+    na: float, nb: float, ca: float, cb: float, a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray
+) -> np.ndarray:
     """Fraction of [a0, a1] × [b0, b1] where na·(a − ca) + nb·(b − cb) > 0, for |na| ≥ |nb|.
 
     At each b the covered length along a is clamp(g(b), 0, w), g linear in b (the edge
@@ -176,12 +250,13 @@ def _half_plane_fraction(na, nb, ca, cb, a0, a1, b0, b1):
     """
     w = a1 - a0
 
-    def g(b):
+    def g(b: np.ndarray) -> np.ndarray:
         edge = ca - (nb / na) * (b - cb)
         return a1 - edge if na > 0 else edge - a0
 
     lo, hi = g(b0), g(b1)
-    return np.clip((_mean_ramp(lo, hi) - _mean_ramp(lo - w, hi - w)) / w, 0.0, 1.0)
+    result: np.ndarray = np.clip((_mean_ramp(lo, hi) - _mean_ramp(lo - w, hi - w)) / w, 0.0, 1.0)
+    return result
 
 
 @dataclass(frozen=True)
@@ -199,26 +274,35 @@ class SlantedEdge(Scene):
     center_m: tuple[float, float] = (0.0, 0.0)
 
     @property
-    def high(self):
+    def high(self) -> float:
+        """Radiance of the bright side, mean·(1 + contrast)."""
         return self.mean_radiance * (1.0 + self.contrast)
 
     @property
-    def low(self):
+    def low(self) -> float:
+        """Radiance of the dark side, mean·(1 − contrast)."""
         return self.mean_radiance * (1.0 - self.contrast)
 
-    def _normal(self):
+    def _normal(self) -> tuple[float, float]:
         a = math.radians(self.angle_deg)
         return math.cos(a), -math.sin(a)
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         nx, ny = self._normal()
         s = (x - self.center_m[0]) * nx + (y - self.center_m[1]) * ny
         return np.where(s > 0, self.high, self.low)
 
-    def radiance_range(self):
+    def radiance_range(self) -> tuple[float, float]:
         return (min(self.low, self.high), max(self.low, self.high))
 
-    def bright_fraction(self, x0, x1, y0, y1):
+    def bright_fraction(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray:
         """Exact fraction of each rectangle on the bright side (exact area coverage).
 
         The edge is written as a clamped linear function along the axis it is most
@@ -232,7 +316,7 @@ class SlantedEdge(Scene):
             return _half_plane_fraction(nx, ny, cx, cy, x0, x1, y0, y1)
         return _half_plane_fraction(ny, nx, cy, cx, y0, y1, x0, x1)
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         f = self.bright_fraction(x0, x1, y0, y1)
         return self.low + (self.high - self.low) * f
 
@@ -251,28 +335,36 @@ class Grating(Scene):
     offset: float = 1.0
     phase_rad: float = 0.0
 
-    def _ab(self):
+    def _ab(self) -> tuple[float, float]:
         t = math.radians(self.angle_deg)
         w = 2 * math.pi * self.frequency_cycles_per_m
         return w * math.cos(t), w * math.sin(t)
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         a, b = self._ab()
         return self.offset + self.amplitude * np.cos(a * x + b * y + self.phase_rad)
 
-    def radiance_range(self):
+    def radiance_range(self) -> tuple[float, float]:
         return (self.offset - abs(self.amplitude), self.offset + abs(self.amplitude))
 
-    def max_frequency_cycles_per_m(self, half_extent_m):
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         return self.frequency_cycles_per_m
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         """mean of cos(a x + b y + φ) = cos(a x̄ + b ȳ + φ)·sinc(a w/2π)·sinc(b h/2π) (np.sinc normalised)."""
         a, b = self._ab()
         x0, x1, y0, y1 = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x0, x1, y0, y1)))
         xm, ym = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
         fac = np.sinc(a * (x1 - x0) / (2 * math.pi)) * np.sinc(b * (y1 - y0) / (2 * math.pi))
-        return self.offset + self.amplitude * np.cos(a * xm + b * ym + self.phase_rad) * fac
+        result: np.ndarray = self.offset + self.amplitude * np.cos(a * xm + b * ym + self.phase_rad) * fac
+        return result
 
 
 # ---------------------------------------------------------------- wrappers: time and spectrum
@@ -282,17 +374,19 @@ class SceneWrapper(Scene):
     base: Scene
 
     @property
-    def channels(self):
+    def channels(self) -> int:
+        """The base scene's channels."""
         return self.base.channels
 
     @property
-    def spectral_basis(self):
-        return getattr(self.base, "spectral_basis", None)
+    def spectral_basis(self) -> tuple[Spectrum, ...] | None:
+        """The base scene's spectral basis (None: grey)."""
+        return spectral_basis(self.base)
 
-    def radiance_range(self):
+    def radiance_range(self) -> tuple[float, float]:
         return self.base.radiance_range()
 
-    def max_frequency_cycles_per_m(self, half_extent_m):
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         return self.base.max_frequency_cycles_per_m(half_extent_m)
 
 
@@ -308,11 +402,18 @@ class Moving(SceneWrapper):
     rotation_center_m: tuple[float, float] = (0.0, 0.0)
 
     @property
-    def varies_in(self):
+    def varies_in(self) -> frozenset[str]:
         moving = any(self.velocity_m_s) or self.angular_velocity_rad_s != 0.0
         return self.base.varies_in | (frozenset({"time"}) if moving else frozenset())
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         if t is None:
             t = 0.0
         cx, cy = self.rotation_center_m
@@ -325,10 +426,10 @@ class Moving(SceneWrapper):
         y = y - self.velocity_m_s[1] * t
         return self.base.radiance(x, y, None, wavelength_nm, direction)
 
-    def max_frequency_cycles_per_m(self, half_extent_m):
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         return None
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         return None if "time" in self.varies_in else self.base.box_mean(x0, x1, y0, y1)
 
 
@@ -342,24 +443,34 @@ class Flicker(SceneWrapper):
     phase_rad: float = 0.0
 
     @property
-    def varies_in(self):
+    def varies_in(self) -> frozenset[str]:
         return self.base.varies_in | frozenset({"time"})
 
-    def temporal_factor(self, t):
-        return 1.0 + self.modulation * np.sin(2 * math.pi * self.frequency_hz * t + self.phase_rad)
+    def temporal_factor(self, t: np.ndarray | float) -> np.ndarray:
+        """1 + m·sin(2πft + φ) at times t (s)."""
+        out: np.ndarray = 1.0 + self.modulation * np.sin(2 * math.pi * self.frequency_hz * t + self.phase_rad)
+        return out
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         v = self.base.radiance(x, y, t, wavelength_nm, direction)
         if t is None:
             t = 0.0
         f = self.temporal_factor(t)
-        return v * (f if np.ndim(v) == np.ndim(f) or np.ndim(f) == 0 else f[..., None])
+        result: np.ndarray = v * (f if np.ndim(v) == np.ndim(f) or np.ndim(f) == 0 else f[..., None])
+        return result
 
-    def radiance_range(self):
+    def radiance_range(self) -> tuple[float, float]:
         lo, hi = self.base.radiance_range()
         return (min(lo * (1 - self.modulation), lo * (1 + self.modulation)), hi * (1 + self.modulation))
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         return None  # time-dependent: the planner uses base.box_mean × the exact shutter factor
 
 
@@ -373,26 +484,36 @@ class Spectral(SceneWrapper):
     """
 
     base: Scene
-    spd: object  # service.engine.spectra.Spectrum
+    spd: Spectrum
 
     @property
-    def varies_in(self):
+    def varies_in(self) -> frozenset[str]:
         return self.base.varies_in
 
     @property
-    def spectral_basis(self):
+    def spectral_basis(self) -> tuple[Spectrum, ...]:
+        """(spd,): the one basis spectrum."""
         return (self.spd,)
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         v = self.base.radiance(x, y, t, None, direction)
         if wavelength_nm is None:
             return v
-        return v * self.spd(wavelength_nm)
+        result: np.ndarray = v * self.spd(wavelength_nm)
+        return result
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         return self.base.box_mean(x0, x1, y0, y1)
 
 
-def spectral_basis(scene):
+def spectral_basis(scene: object) -> tuple[Spectrum, ...] | None:
     """The scene's spectral basis B_k (tuple of Spectrum) or None for a grey scene."""
-    return getattr(scene, "spectral_basis", None)
+    basis: tuple[Spectrum, ...] | None = getattr(scene, "spectral_basis", None)
+    return basis

@@ -3,7 +3,20 @@
 A shutter maps a canonical sample u ∈ [0, 1) to a time t (seconds from the start of
 the exposure of row 0) distributed as S(t)/∫S, so the time weight is exactly ∫S dt
 (the *effective exposure*, seconds), applied in closed form.  Rolling shutters delay
-row r by r × line_delay_s.
+row r by r × line_delay_s (Liang, Chang & Chen 2008).  The exposure of a photosite is ∫S(t) dt, the
+exposure time of the EMVA 1288 linear model; a box shutter is S = 1 during the exposure, a trapezoid
+models a mechanical shutter's opening and closing (Pharr, Jakob & Humphreys 2016).
+
+References
+----------
+European Machine Vision Association (2021). EMVA Standard 1288: Standard for Characterization of Image
+Sensors and Cameras, Release 4.0 Linear. https://www.emva.org/standards-technology/emva-1288/
+
+Liang, C.-K., Chang, L.-W. & Chen, H. H. (2008). Analysis and compensation of rolling shutter effect.
+*IEEE Transactions on Image Processing*, 17(8), 1323–1330. https://doi.org/10.1109/TIP.2008.925384
+
+Pharr, M., Jakob, W. & Humphreys, G. (2016). *Physically Based Rendering: From Theory to Implementation*,
+3rd ed. Morgan Kaufmann. https://pbr-book.org/
 """
 
 from __future__ import annotations
@@ -12,6 +25,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
+
+__all__ = ["Shutter", "flicker_exposure_factor"]
 
 
 @dataclass(frozen=True)
@@ -39,6 +55,7 @@ class Shutter:
 
     @property
     def kind(self) -> str:
+        """"global box", "rolling trapezoid", ... (for plans)."""
         shape = "box" if self.open_s == 0 and self.close_s == 0 else "trapezoid"
         return ("rolling " if self.line_delay_s > 0 else "global ") + shape
 
@@ -47,7 +64,7 @@ class Shutter:
         """∫S(t) dt = exposure − (open + close)/2, seconds."""
         return self.exposure_s - 0.5 * (self.open_s + self.close_s)
 
-    def sample(self, u, rows=None):
+    def sample(self, u: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """Times (s) distributed as S(t) for canonical u; rows (int array, broadcastable) add the line delay."""
         T, a, b = self.exposure_s, self.open_s, self.close_s
         if a == 0 and b == 0:
@@ -60,13 +77,13 @@ class Shutter:
             t = t + self.start_s
         return t
 
-    def window(self, row: int = 0):
+    def window(self, row: int = 0) -> tuple[float, float]:
         """(start, end) of the exposure of a row, seconds."""
         t0 = self.start_s + row * self.line_delay_s
         return t0, t0 + self.exposure_s
 
 
-def _trapezoid_inverse_cdf(u, T, a, b):
+def _trapezoid_inverse_cdf(u: npt.ArrayLike, T: float, a: float, b: float) -> np.ndarray:
     """Inverse CDF of the trapezoid S(t): ramp up over [0, a], flat to T − b, ramp down to T."""
     area = T - 0.5 * (a + b)
     c1 = 0.5 * a / area  # CDF at the end of the opening ramp
@@ -82,7 +99,7 @@ def _trapezoid_inverse_cdf(u, T, a, b):
 
 
 def flicker_exposure_factor(
-    shutter: Shutter, frequency_hz: float, modulation: float, phase_rad: float, row_start_s
+    shutter: Shutter, frequency_hz: float, modulation: float, phase_rad: float, row_start_s: npt.ArrayLike
 ) -> np.ndarray:
     """Exact ∫S(t)(1 + m sin(2πft + φ))dt / ∫S dt for a box shutter opening at ``row_start_s``.
 

@@ -7,17 +7,58 @@ each product is a quadratic per interval, integrated by Simpson's rule (exact fo
 quadratics); a line contributes its weight times the other factor at its wavelength,
 so lines are never missed.  The photon weight λ/(hc) is linear in λ, so products of
 two spectra times λ are cubic per interval, which Simpson's rule also integrates exactly.
+
+Tabulated data (CIE illuminants, colour-matching functions and cone fundamentals, camera sensitivities)
+come from colour-science; the blackbody is colour-science's Planck's law evaluated with the exact SI
+(CODATA 2018) radiation constants c₁ = 2πhc² and c₂ = hc/k instead of colour-science's defaults
+(CODATA 2000 c₁ and the ITS-90 c₂ = 1.4388·10⁻² m·K of CIE 015, which differ by up to 2·10⁻³ relative in
+the visible at 300 K).
+
+References
+----------
+Planck, M. (1901). Ueber das Gesetz der Energieverteilung im Normalspectrum. *Annalen der Physik*,
+309(3), 553–563. https://doi.org/10.1002/andp.19013090310
+
+CIE (2018). *Colorimetry*, 4th ed. CIE 015:2018. https://doi.org/10.25039/TR.015.2018
+
+Tiesinga, E., Mohr, P. J., Newell, D. B. & Taylor, B. N. (2021). CODATA recommended values of the
+fundamental physical constants: 2018. *Reviews of Modern Physics*, 93(2), 025010.
+https://doi.org/10.1103/RevModPhys.93.025010
+
+Mansencal, T., Mauderer, M., Parsons, M. et al. (2024). Colour 0.4.7. Zenodo.
+https://doi.org/10.5281/zenodo.17837391
 """
 
 from __future__ import annotations
 
 import math
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
+from typing import Any, overload
 
 import numpy as np
 from scipy.constants import c as SPEED_OF_LIGHT_M_S
 from scipy.constants import h as PLANCK_J_S
 from scipy.constants import k as BOLTZMANN_J_K
+
+__all__ = [
+    "HC_J_NM",
+    "PLANCK_C1_W_M2",
+    "PLANCK_C2_M_K",
+    "Spectrum",
+    "band_indicators",
+    "blackbody",
+    "cmfs",
+    "colour_science",
+    "count_factors",
+    "flat",
+    "from_colour",
+    "illuminant",
+    "integrate_product",
+    "luminous_efficacy_lm_per_w",
+]
 
 HC_J_NM = PLANCK_J_S * SPEED_OF_LIGHT_M_S * 1e9  # h·c in J·nm: photon energy = HC_J_NM / λ_nm
 
@@ -39,10 +80,10 @@ class Spectrum:
 
     wavelengths_nm: np.ndarray
     values: np.ndarray
-    lines: tuple = ()
+    lines: tuple[tuple[float, float], ...] = ()
     name: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         w = np.asarray(self.wavelengths_nm, dtype=np.float64)
         v = np.asarray(self.values, dtype=np.float64)
         object.__setattr__(self, "wavelengths_nm", w)
@@ -57,16 +98,25 @@ class Spectrum:
             raise ValueError("spectrum contains NaN or Inf")
         object.__setattr__(self, "lines", tuple((float(a), float(b)) for a, b in self.lines))
 
-    def __call__(self, wavelength_nm) -> np.ndarray:
-        """Continuous part at ``wavelength_nm`` (zero outside the table; lines excluded)."""
+    @overload
+    def __call__(self, wavelength_nm: float) -> np.float64 | np.ndarray: ...
+
+    @overload
+    def __call__(self, wavelength_nm: Sequence[float] | np.ndarray) -> np.ndarray: ...
+
+    def __call__(self, wavelength_nm: float | Sequence[float] | np.ndarray) -> np.float64 | np.ndarray:
+        """Continuous part at ``wavelength_nm`` (zero outside the table; lines excluded), in the units of
+        ``values``: a numpy scalar for a scalar wavelength, else an array of its shape."""
         if self.wavelengths_nm.size == 0:
             return np.zeros(np.shape(wavelength_nm))
-        return np.interp(wavelength_nm, self.wavelengths_nm, self.values, left=0.0, right=0.0)
+        out: np.float64 | np.ndarray = np.interp(wavelength_nm, self.wavelengths_nm, self.values, left=0.0, right=0.0)
+        return out
 
     @property
     def support_nm(self) -> tuple[float, float]:
         """(min, max) wavelength where the spectrum can be non-zero, lines included."""
-        lo, hi = math.inf, -math.inf
+        lo: float = math.inf
+        hi: float = -math.inf
         if self.wavelengths_nm.size:
             nz = np.nonzero(self.values)[0]
             if nz.size:
@@ -78,11 +128,12 @@ class Spectrum:
         return lo, hi
 
     def scaled(self, factor: float) -> Spectrum:
+        """The spectrum (continuous part and lines) times ``factor``."""
         return Spectrum(
             self.wavelengths_nm, self.values * factor, tuple((w, a * factor) for w, a in self.lines), self.name
         )
 
-    def is_grey_over(self, band) -> bool:
+    def is_grey_over(self, band: tuple[float, float]) -> bool:
         """True if constant (no lines) over ``band`` = (λ₁, λ₂)."""
         if self.lines:
             return False
@@ -113,7 +164,7 @@ def integrate_product(*spectra: Spectrum, photon: bool = False) -> float:
         a, b = grid[:-1], grid[1:]
         mid = 0.5 * (a + b)
 
-        def f(x):
+        def f(x: np.ndarray) -> np.ndarray:
             out = np.ones_like(x)
             for s in spectra:
                 out = out * s(x)
@@ -130,7 +181,7 @@ def integrate_product(*spectra: Spectrum, photon: bool = False) -> float:
     return total
 
 
-def flat(band_nm, value: float = 1.0, name: str = "flat") -> Spectrum:
+def flat(band_nm: Sequence[float], value: float = 1.0, name: str = "flat") -> Spectrum:
     """value on [λ₁, λ₂] nm and zero outside (ramps one ulp wide keep the table piecewise linear)."""
     l1, l2 = float(band_nm[0]), float(band_nm[1])
     return Spectrum(
@@ -140,36 +191,56 @@ def flat(band_nm, value: float = 1.0, name: str = "flat") -> Spectrum:
     )
 
 
-def blackbody(temperature_k: float, band_nm=(360.0, 830.0), step_nm: float = 1.0) -> Spectrum:
-    """Planck spectral radiance in W·sr⁻¹·m⁻²·nm⁻¹ at ``temperature_k`` (Planck 1901).
+#: First and second radiation constants of Planck's law from the exact SI constants (CODATA 2018).
+PLANCK_C1_W_M2 = 2.0 * math.pi * PLANCK_J_S * SPEED_OF_LIGHT_M_S**2  # c₁ = 2πhc², W·m²
+PLANCK_C2_M_K = PLANCK_J_S * SPEED_OF_LIGHT_M_S / BOLTZMANN_J_K  # c₂ = hc/k, m·K
 
-    B(λ, T) = 2hc²/λ⁵ / (exp(hc/(λ k T)) − 1), evaluated with expm1 for accuracy at long λ·T.
+
+def blackbody(
+    temperature_k: float, band_nm: tuple[float, float] = (360.0, 830.0), step_nm: float = 1.0
+) -> Spectrum:
+    """Planck spectral radiance in W·sr⁻¹·m⁻²·nm⁻¹ at ``temperature_k`` (K), sampled every ``step_nm`` nm
+    over ``band_nm`` (Planck 1901).
+
+    B(λ, T) = (c₁/π)·λ⁻⁵ / (exp(c₂/(λT)) − 1) = 2hc²/λ⁵ / (exp(hc/(λkT)) − 1): colour-science's
+    ``colour.colorimetry.planck_law`` (expm1, accurate at long λ·T) with the exact SI constants
+    :data:`PLANCK_C1_W_M2` and :data:`PLANCK_C2_M_K`.  Raises ValueError for wavelengths ≤ 0.
     """
     lam_nm = np.arange(band_nm[0], band_nm[1] + 0.5 * step_nm, step_nm)
-    lam = lam_nm * 1e-9
-    x = PLANCK_J_S * SPEED_OF_LIGHT_M_S / (lam * BOLTZMANN_J_K * temperature_k)
-    with np.errstate(over="ignore"):
-        b = 2 * PLANCK_J_S * SPEED_OF_LIGHT_M_S**2 / lam**5 / np.expm1(x)  # per metre of wavelength
-    return Spectrum(lam_nm, b * 1e-9, name=f"blackbody {temperature_k:g} K")
+    if lam_nm.size and not lam_nm[0] > 0:
+        raise ValueError("blackbody wavelengths must be positive")
+    planck_law = colour_science().colorimetry.planck_law
+    with np.errstate(over="ignore"):  # exp(c₂/(λT)) overflows to inf far in the Wien tail: B = 0 there
+        b = np.reshape(planck_law(lam_nm * 1e-9, temperature_k, c1=PLANCK_C1_W_M2, c2=PLANCK_C2_M_K), lam_nm.shape)
+    return Spectrum(lam_nm, b * 1e-9, name=f"blackbody {temperature_k:g} K")  # per metre → per nm
 
 
-def from_colour(sd, name: str | None = None) -> Spectrum:
+def from_colour(sd: Any, name: str | None = None) -> Spectrum:
     """A colour-science SpectralDistribution as a Spectrum (its own sample grid)."""
+    label: str = name if name else getattr(sd, "name", "")
     return Spectrum(
         np.asarray(sd.wavelengths, dtype=np.float64),
         np.asarray(sd.values, dtype=np.float64),
-        name=name or getattr(sd, "name", ""),
+        name=label,
     )
 
 
-def colour_science():
-    """colour-science, imported without its optional-plotting warning."""
-    import warnings
+def colour_science() -> ModuleType:
+    """colour-science, imported on first use without its optional-plotting warning.
 
+    The import is deferred because colour-science takes about 0.5 s to import (after numpy and scipy),
+    more than the engine and the sensor and display models together; only requests that need its data pay it.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        import colour
+        import colour  # noqa: PLC0415 - deferred: colour-science is slow to import (see above)
     return colour
+
+
+def luminous_efficacy_lm_per_w() -> float:
+    """K_m = 683 lm/W, the maximum luminous efficacy of photopic vision (CIE 015:2018;
+    ``colour.constants.CONSTANT_K_M``): luminance (cd/m²) = K_m ∫ L(λ) ȳ(λ) dλ."""
+    return float(colour_science().constants.CONSTANT_K_M)
 
 
 def illuminant(name: str) -> Spectrum:
@@ -192,7 +263,9 @@ def cmfs(name: str = "CIE 1931 2 Degree Standard Observer") -> list[Spectrum]:
     return [Spectrum(w, v[:, i], name=f"{name} [{lab}]") for i, lab in enumerate(m.labels)]
 
 
-def count_factors(responses, area_m2: float, throughput_sr: float, effective_exposure_s: float) -> np.ndarray:
+def count_factors(
+    responses: Sequence[Spectrum], area_m2: float, throughput_sr: float, effective_exposure_s: float
+) -> np.ndarray:
     """Per-class counts per photosite per unit filtered radiance: k_c = A · G₀ · T_eff · ∫ Q_c(λ) λ/(hc) dλ.
 
     The filtered radiance F is the Q_c(λ)·λ-weighted mean spectral radiance (W·sr⁻¹·m⁻²·nm⁻¹), so
@@ -204,6 +277,6 @@ def count_factors(responses, area_m2: float, throughput_sr: float, effective_exp
     )
 
 
-def band_indicators(responses) -> list[Spectrum]:
+def band_indicators(responses: Sequence[Spectrum]) -> list[Spectrum]:
     """The band indicator (1 where Q_c > 0) of each response: the photon-counting sensitivity."""
     return [Spectrum(q.wavelengths_nm, (q.values > 0).astype(float), q.lines, name=q.name) for q in responses]

@@ -3,14 +3,17 @@
 A scene received over HTTP may name no file of the host.  It names assets instead:
 
 - ``"asset:<sha256>"`` — a file uploaded with ``POST /v1/assets``, stored under the service's own
-  directory (``SENSORIUM_ASSET_DIR``, default ``<tmp>/sensorium-assets-<uid>``) as ``<sha256>.<ext>``.
+  directory (``asset_dir`` of :class:`service.scenes3d.config.Scene3DConfig`: ``SENSORIUM_ASSET_DIR`` in
+  the service's settings, default ``<tmp>/sensorium-assets-<uid>``) as ``<sha256>.<ext>``.
   The id is the SHA-256 of the content, so a scene that names it is cached by content.
 - ``"builtin:<name>"`` — a file the service generates itself (:data:`BUILTIN_ASSETS`).
 
 Uploads are checked before they are kept: the bytes must be one of the accepted formats (by content,
-not by name), within ``SENSORIUM_MAX_ASSET_BYTES`` (16 MiB), images within ``SENSORIUM_MAX_ASSET_PIXELS``
-(4 194 304 pixels) and meshes within ``SENSORIUM_MAX_ASSET_ELEMENTS`` (2 000 000 vertices or faces);
-the directory as a whole within ``SENSORIUM_MAX_ASSETS_TOTAL_BYTES`` (1 GiB).
+not by name), within ``max_asset_bytes`` (16 MiB), images within ``max_asset_pixels`` (4 194 304
+pixels) and meshes within ``max_asset_elements`` (2 000 000 vertices or faces); the directory as a whole
+within ``max_assets_total_bytes`` (1 GiB) — fields of the configuration
+(:func:`service.scenes3d.config.current`), ``SENSORIUM_MAX_ASSET_BYTES`` etc. in the service's settings.
+Images are read with OpenEXR (https://openexr.com) and Pillow (https://python-pillow.org), headers only.
 """
 
 from __future__ import annotations
@@ -28,6 +31,21 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from service.engine.errors import InputError, LimitError
+from service.scenes3d.config import current, default_asset_dir
+
+__all__ = [
+    "BUILTIN_ASSETS",
+    "EXTENSIONS",
+    "FORMATS",
+    "AssetInfo",
+    "asset_dir",
+    "info",
+    "is_reference",
+    "list_assets",
+    "max_asset_bytes",
+    "resolve",
+    "store",
+]
 
 FORMATS = {"png": "image", "jpeg": "image", "exr": "image", "obj": "mesh", "ply": "mesh", "spd": "spectrum"}
 EXTENSIONS = {"png": ".png", "jpeg": ".jpg", "exr": ".exr", "obj": ".obj", "ply": ".ply", "spd": ".spd"}
@@ -36,18 +54,14 @@ BUILTIN_RE = re.compile(r"^builtin:([a-z0-9_]{1,64})$")
 _LOCK = threading.Lock()
 
 
-def _env_int(name: str, default: int) -> int:
-    raw = os.environ.get(name)
-    return int(raw) if raw is not None else default
-
-
 def max_asset_bytes() -> int:
-    return _env_int("SENSORIUM_MAX_ASSET_BYTES", 16 * 1024 * 1024)
+    """Largest uploaded asset, bytes (the configuration's ``max_asset_bytes``)."""
+    return current().max_asset_bytes
 
 
 def asset_dir() -> str:
     """The service-controlled directory uploads live in (created, mode 0700)."""
-    d = os.environ.get("SENSORIUM_ASSET_DIR") or os.path.join(tempfile.gettempdir(), f"sensorium-assets-{os.getuid()}")
+    d = current().asset_dir or default_asset_dir()
     os.makedirs(d, mode=0o700, exist_ok=True)
     return os.path.realpath(d)
 
@@ -90,9 +104,10 @@ def _text(data: bytes, fmt: str) -> str:
 
 
 def _check_image(data: bytes, fmt: str, path: str) -> dict:
-    limit = _env_int("SENSORIUM_MAX_ASSET_PIXELS", 2048 * 2048)
+    limit = current().max_asset_pixels
     if fmt == "exr":
-        import OpenEXR
+        # OpenEXR is an optional heavy dependency: imported only to read an uploaded EXR
+        import OpenEXR  # noqa: PLC0415
 
         try:
             header = OpenEXR.File(path, header_only=True).header()
@@ -102,7 +117,8 @@ def _check_image(data: bytes, fmt: str, path: str) -> dict:
         (x0, y0), (x1, y1) = (np.asarray(box[0]).tolist(), np.asarray(box[1]).tolist())
         w, h = int(x1 - x0 + 1), int(y1 - y0 + 1)
     else:
-        from PIL import Image
+        # Pillow is an optional heavy dependency: imported only to read an uploaded image
+        from PIL import Image  # noqa: PLC0415
 
         try:
             with Image.open(io.BytesIO(data)) as im:  # reads the header only
@@ -117,7 +133,7 @@ def _check_image(data: bytes, fmt: str, path: str) -> dict:
 
 
 def _check_mesh(data: bytes, fmt: str) -> dict:
-    limit = _env_int("SENSORIUM_MAX_ASSET_ELEMENTS", 2_000_000)
+    limit = current().max_asset_elements
     if fmt == "ply":
         end = data.find(b"end_header")
         if end < 0 or end > 65536:
@@ -197,7 +213,7 @@ def store(data: bytes, fmt: str | None = None) -> AssetInfo:
     d = asset_dir()
     path = os.path.join(d, sha + EXTENSIONS[fmt])
     with _LOCK:
-        total_limit = _env_int("SENSORIUM_MAX_ASSETS_TOTAL_BYTES", 1 << 30)
+        total_limit = current().max_assets_total_bytes
         if not os.path.exists(path) and _dir_bytes(d) + len(data) > total_limit:
             raise LimitError("body", f"the asset store is full ({total_limit} bytes)")
         fd, tmp = tempfile.mkstemp(dir=d, suffix=EXTENSIONS[fmt] + ".part")
@@ -233,6 +249,7 @@ def info(asset_id: str) -> AssetInfo | None:
 
 
 def list_assets() -> list[AssetInfo]:
+    """Info of every uploaded asset, by id."""
     out = []
     for e in sorted(os.scandir(asset_dir()), key=lambda e: e.name):
         if e.name.endswith(".json") and re.fullmatch(r"[0-9a-f]{64}\.json", e.name):
@@ -245,7 +262,8 @@ def list_assets() -> list[AssetInfo]:
 # ---------------------------------------------------------------- built-in assets
 def _zone_plate_exr(path: str) -> None:
     """512 × 512 single-channel zone plate, L = 0.5 + 0.5·sin(k r²) on [−1, 1]², k = 200 rad per unit²."""
-    import OpenEXR
+    # OpenEXR is an optional heavy dependency: imported only to write this built-in asset
+    import OpenEXR  # noqa: PLC0415
 
     n = 512
     c = (np.arange(n) + 0.5) / n * 2 - 1
@@ -302,4 +320,5 @@ def resolve(ref: str, field: str, formats: tuple | None = None) -> str:
 
 
 def is_reference(value: str) -> bool:
+    """Whether ``value`` has the form of an asset reference (``asset:<sha256>`` or ``builtin:<name>``)."""
     return bool(ASSET_RE.match(value) or BUILTIN_RE.match(value))
