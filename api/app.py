@@ -8,8 +8,8 @@ import threading
 
 from fastapi import FastAPI
 
+from service.app import Limits
 from service.app.settings import VERSION, get_settings
-from service.engine.limits import Limits
 
 from . import errors
 from .routers import analysis as analysis_router

@@ -10,8 +10,8 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from service.app import InputError
 from service.app.validation import field_error
-from service.engine.errors import InputError
 
 __all__ = ["error_body", "install"]
 

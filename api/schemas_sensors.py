@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from sensor_models.spec import CCDSensor, CharacterizationRequest
+from service.app.requests import CCDSensor, CharacterizationRequest
 
 __all__ = [
     "ChannelFigures",

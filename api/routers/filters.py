@@ -5,8 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
-from service.app import sampling
-from service.engine.errors import InputError
+from service.app import InputError, sampling
 
 from ..responses import ERRORS, documented, json_response, media_response
 from ..schemas_sampling import FilterDescription, FilterList

@@ -10,5 +10,7 @@ writers in :mod:`codecs`, figures in :mod:`plots`, configuration in :mod:`settin
 
 from service.app.capture import capture
 from service.app.display import display
+from service.engine.errors import InputError, LimitError
+from service.engine.limits import Limits
 
-__all__ = ["capture", "display"]
+__all__ = ["InputError", "LimitError", "Limits", "capture", "display"]

@@ -14,12 +14,14 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
 from display_models.spec import DisplayRequestFields, DisplayScene
-from sensor_models.spec import CCDSensor
+from sensor_models.spec import CCDSensor, CharacterizationRequest
 from sensor_models.spec_retina import RetinaSensor
 from service.engine.poisson import METHODS
 from service.engine.samplers import SAMPLER_NAMES
 
 __all__ = [
+    "CCDSensor",
+    "CharacterizationRequest",
     "AliasingRequest",
     "BlackbodySpectrum",
     "CameraSpec",

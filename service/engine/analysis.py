@@ -1,32 +1,69 @@
 """Sampling-pattern spectra, filter descriptions and aliasing analysis (plain functions, no HTTP).
 
-Three tools built on the seed lecture (sampling and reconstruction):
+Three tools of sampling and reconstruction theory (Glassner 1995; Mitchell & Netravali 1988):
 
-* :func:`power_spectrum` — the periodogram of a point set in the unit square (the lecture's
-  "spectrum of the sampling pattern": a lattice of spikes for a uniform grid, 1 − sinc² for
-  jitter, a ring for Poisson-disk sets), radially averaged.
-* :func:`describe_filter` — a reconstruction filter of :mod:`service.filters` on a grid, with
-  its integral, frequency response and warnings.
+* :func:`power_spectrum` — the periodogram of a point set in the unit square, the spectrum of the
+  sampling pattern (Dippé & Wold 1985; Cook 1986; Ulichney 1987): a lattice of spikes for a
+  uniform grid, 1 − sinc² for jitter, a ring for Poisson-disk sets, radially averaged.
+* :func:`describe_filter` — a reconstruction filter of :mod:`service.engine.filters` on a grid,
+  with its integral, frequency response and warnings.
 * :func:`zone_plate_aliasing` / :func:`aliasing_decomposition` — sample a signal (the zone plate
-  sin(k(x² + y²)) of the lecture), reconstruct it with a filter on a finer output grid, and split
-  the reconstruction error into prealiasing, postaliasing and passband (blur) parts.
+  sin(k(x² + y²))), reconstruct it with a filter on a finer output grid, and split the
+  reconstruction error into prealiasing, postaliasing and passband (blur) parts (Mitchell &
+  Netravali 1988).
 
 Units are stated per function: point sets live in the unit square (frequencies in cycles per
 unit length); the aliasing analysis works in sample units (positions in sample spacings,
 frequencies in cycles per sample, Nyquist = 1/2).
+
+References
+----------
+Dippé, M. A. Z. & Wold, E. H. (1985). Antialiasing through stochastic sampling. *Computer Graphics
+(SIGGRAPH '85)*, 19(3), 69–78. https://doi.org/10.1145/325165.325182
+
+Cook, R. L. (1986). Stochastic sampling in computer graphics. *ACM Transactions on Graphics*, 5(1),
+51–72. https://doi.org/10.1145/7529.8927
+
+Ulichney, R. (1987). *Digital Halftoning*. MIT Press.
+
+Mitchell, D. P. & Netravali, A. N. (1988). Reconstruction filters in computer graphics. *Computer
+Graphics (SIGGRAPH '88)*, 22(4), 221–228. https://doi.org/10.1145/378456.378514
+
+Glassner, A. S. (1995). *Principles of Digital Image Synthesis*. Morgan Kaufmann.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy import fft as sfft
 
 from service.engine import filters as _filters
+from service.engine import poisson, samplers
 from service.engine.errors import InputError, LimitError
 from service.engine.limits import Limits
+
+__all__ = [
+    "PARAM_RANGES",
+    "Aliasing",
+    "Pattern",
+    "Spectrum",
+    "aliasing_decomposition",
+    "default_f_max",
+    "describe_filter",
+    "filter_defaults",
+    "jitter_expected_periodogram",
+    "make_checked_filter",
+    "power_spectrum",
+    "sampling_pattern",
+    "zone_plate_aliasing",
+    "zone_plate_k",
+]
 
 # ==================================================================================== spectra
 
@@ -66,7 +103,7 @@ def default_f_max(count: int, limits: Limits | None = None) -> int:
     return max(1, min(f, fit))
 
 
-def power_spectrum(points, f_max: int | None = None, limits: Limits | None = None) -> Spectrum:
+def power_spectrum(points: npt.ArrayLike, f_max: int | None = None, limits: Limits | None = None) -> Spectrum:
     """Periodogram P(f) = |Σ_j exp(−2πi f·x_j)|² / N of points in [0, 1)², on the integer lattice
     |f_x|, |f_y| ≤ f_max (cycles per unit length), radially averaged.
 
@@ -75,8 +112,8 @@ def power_spectrum(points, f_max: int | None = None, limits: Limits | None = Non
     (cost N·(2 f_max + 1)², checked against ``limits.max_spectrum_terms`` before allocating).
     Integer frequencies make P the periodogram of the pattern repeated periodically (the unit
     torus), so a periodic point set has no edge leakage.  With this normalisation a Poisson
-    (uniform random) pattern has E[P] = 1 away from DC and P(0) = N (Ulichney 1987; the lecture's
-    "single spike plus noise").
+    (uniform random) pattern has E[P] = 1 away from DC and P(0) = N (Ulichney 1987; Dippé & Wold
+    1985: a single spike plus noise).
 
     Raises InputError("points") for an empty or malformed set or points outside [0, 1)²,
     InputError("f_max") for f_max < 1, LimitError when the cost is over the limit.
@@ -131,7 +168,7 @@ def jitter_expected_periodogram(n_x: int, n_y: int, f_max: int) -> np.ndarray:
     """Expected periodogram of 2-D jittered sampling with n_x × n_y strata of the unit square, on
     the same lattice as :func:`power_spectrum` (rows f_y, columns f_x).
 
-    The lecture's 1 − sinc² (per axis jitter J(ω) = sinc) in 2-D: with x_j = (c_j + u_j)/n and
+    Dippé & Wold's (1985) 1 − sinc² (per axis jitter J(ω) = sinc) in 2-D: with x_j = (c_j + u_j)/n and
     u_j ~ U[0,1)², E|Σ e^{−2πi f·x_j}|² = N(1 − |J|²) + |J|²|Σ_j e^{−2πi f·c_j/n}|² with
     |J(f)|² = sinc²(f_x/n_x) sinc²(f_y/n_y); the last sum is N² on the reciprocal lattice
     (f_x ≡ 0 mod n_x and f_y ≡ 0 mod n_y) and 0 elsewhere.  So E[P] = 1 − sinc²·sinc² off the
@@ -165,7 +202,7 @@ def sampling_pattern(
     sampler: str,
     seed: int = 0,
     count: int | None = None,
-    grid=None,
+    grid: Sequence[int] | None = None,
     method: str = "cells",
     radius: float | None = None,
     limits: Limits | None = None,
@@ -182,12 +219,13 @@ def sampling_pattern(
     Raises InputError naming ``sampler``, ``count``, ``grid``, ``radius`` or ``method``;
     LimitError when N exceeds ``limits.max_pattern_points``.
     """
-    from service.engine import poisson, samplers
-
     limits = limits or Limits()
     if sampler not in samplers.SAMPLER_NAMES:
         raise InputError("sampler", f"unknown sampler {sampler!r}; expected one of {', '.join(samplers.SAMPLER_NAMES)}")
     given = [name for name, v in (("count", count), ("grid", grid), ("radius", radius)) if v is not None]
+    nx: int | None
+    ny: int | None
+    n: int | None
     if len(given) != 1:
         raise InputError("count", "give exactly one of count, grid and radius (radius: poisson_disk only)")
     if radius is not None and sampler != "poisson_disk":
@@ -223,6 +261,7 @@ def sampling_pattern(
                 )
             res = poisson.poisson_disk_points(radius=r, seed=seed, method=method)
         else:
+            assert n is not None  # count or grid was given
             if n < 16:
                 raise InputError("count" if grid is None else "grid", "poisson_disk needs at least 16 points")
             res = poisson.poisson_disk_points(count=n, seed=seed, method=method)
@@ -238,6 +277,7 @@ def sampling_pattern(
                 + ("; size is random (about the requested count)" if radius is None else "")
             ],
         )
+    assert n is not None and nx is not None and ny is not None  # radius applies to poisson_disk only
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, 0xA7A])))
     if sampler == "grid":
         i = np.arange(n)
@@ -276,7 +316,7 @@ PARAM_RANGES = {
 
 
 def make_checked_filter(
-    name: str, params: dict | None = None, field_prefix: str = "", param_prefix: str | None = None
+    name: str, params: dict[str, Any] | None = None, field_prefix: str = "", param_prefix: str | None = None
 ) -> _filters.Filter:
     """:func:`service.engine.filters.make_filter` with the ranges of :data:`PARAM_RANGES`; errors become
     InputError naming ``field_prefix + "name"`` or ``param_prefix + parameter`` (default
@@ -305,14 +345,12 @@ def make_checked_filter(
         raise InputError(pp + bad if bad else (pp.rstrip(".") or field_prefix + "params"), msg) from None
 
 
-def filter_defaults() -> list[dict]:
+def filter_defaults() -> list[dict[str, Any]]:
     """Every registered filter with its default parameters and radius (samples)."""
-    import dataclasses
-
     out = []
     for name in _filters.FILTER_NAMES:
         f = _filters.make_filter(name)
-        params = {fl.name: getattr(f, fl.name) for fl in dataclasses.fields(f)}
+        params = f.parameters()
         fixed = name in ("bspline", "catmull_rom", "mitchell_netravali")
         out.append(
             {
@@ -330,17 +368,15 @@ def filter_defaults() -> list[dict]:
 
 def describe_filter(
     name: str,
-    params: dict | None = None,
+    params: dict[str, Any] | None = None,
     points: int = 201,
     frequencies: int = 101,
     f_max: float = 2.0,
     param_prefix: str = "",
-) -> dict:
+) -> dict[str, Any]:
     """A filter on a grid: values h(x) at ``points`` positions over [−radius, radius] (samples),
     the integral ∫h (quad; should be 1), the frequency response H(f) at ``frequencies`` values on
     [0, f_max] cycles per sample (Nyquist 0.5), H at Nyquist, radius and warnings."""
-    import dataclasses
-
     if int(points) != points or not 3 <= points <= 10001:
         raise InputError("points", "points must be an integer in [3, 10001]")
     if int(frequencies) != frequencies or not 2 <= frequencies <= 1001:
@@ -354,7 +390,7 @@ def describe_filter(
     H = np.asarray(filt.frequency_response(f), dtype=np.float64)
     return {
         "name": filt.name if name not in ("bspline", "catmull_rom", "mitchell_netravali") else name,
-        "parameters": {fl.name: getattr(filt, fl.name) for fl in dataclasses.fields(filt)},
+        "parameters": filt.parameters(),
         "radius": R,
         "integral": float(filt.integral()),
         "x": x,
@@ -394,15 +430,15 @@ class Aliasing:
         ``signal`` mean f_BL²; ``signal_above_nyquist`` mean (f − f_BL)² (on the fine grid).
     """
 
-    energies: dict
-    images: dict
+    energies: dict[str, float]
+    images: dict[str, np.ndarray]
     sample_grid: tuple[int, int]
     output_grid: tuple[int, int]
-    filter: dict
+    filter: dict[str, Any]
     notes: list[str]
 
 
-def _periodic_kernel(filt, M: int, Q: int, n: int) -> np.ndarray:
+def _periodic_kernel(filt: _filters.Filter, M: int, Q: int, n: int) -> np.ndarray:
     """h(x) at the output-grid offsets x = j/Q (samples), wrapped onto the torus of n samples."""
     j = np.arange(M)
     x = ((j + M // 2) % M - M // 2) / Q
@@ -416,15 +452,16 @@ def _periodic_kernel(filt, M: int, Q: int, n: int) -> np.ndarray:
 def _band_mask(M: int, Q: int) -> np.ndarray:
     """1 where |f| < 1/2 cycles per sample (strictly) on an M-point grid of spacing 1/Q samples."""
     f = sfft.fftfreq(M, d=1.0 / Q)
-    return (np.abs(f) < 0.5 - 1e-12).astype(np.float64)
+    result: np.ndarray = (np.abs(f) < 0.5 - 1e-12).astype(np.float64)
+    return result
 
 
 def aliasing_decomposition(
-    signal,
-    sample_grid=(128, 128),
-    output_grid=(512, 512),
+    signal: Callable[[np.ndarray, np.ndarray], npt.ArrayLike],
+    sample_grid: Sequence[int] = (128, 128),
+    output_grid: Sequence[int] = (512, 512),
     filter_name: str = "kaiser_sinc",
-    filter_params: dict | None = None,
+    filter_params: dict[str, Any] | None = None,
     max_frequency: float | None = None,
     limits: Limits | None = None,
     field_prefix: str = "",
@@ -498,7 +535,7 @@ def aliasing_decomposition(
     bx = _band_mask(Mx, Qx)[: Mx // 2 + 1][None, :]
     band = by * bx
 
-    def recon(samples):
+    def recon(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = np.zeros((My, Mx))
         z[::Qy, ::Qx] = samples
         G = sfft.rfft2(z) * K
@@ -511,7 +548,10 @@ def aliasing_decomposition(
     e_post = g_bl_out + g_a_out
     g = g_bl_in + g_bl_out + g_a_in + g_a_out
     err = g - f_bl
-    ms = lambda a: float(np.mean(a * a))  # noqa: E731
+
+    def ms(a: np.ndarray) -> float:
+        return float(np.mean(a * a))
+
     energies = {
         "total_error": ms(err),
         "prealiasing": ms(e_pre),
@@ -524,8 +564,6 @@ def aliasing_decomposition(
         "signal": ms(f_bl),
         "signal_above_nyquist": max(0.0, above),
     }
-    import dataclasses
-
     return Aliasing(
         energies=energies,
         images={
@@ -541,7 +579,7 @@ def aliasing_decomposition(
         output_grid=(Mx, My),
         filter={
             "name": filter_name,
-            "parameters": {fl.name: getattr(filt, fl.name) for fl in dataclasses.fields(filt)},
+            "parameters": filt.parameters(),
             "radius": float(filt.radius),
             "warnings": list(filt.warnings),
         },
@@ -553,7 +591,7 @@ def aliasing_decomposition(
     )
 
 
-def _grid_pair(v, fieldname: str) -> tuple[int, int]:
+def _grid_pair(v: Any, fieldname: str) -> tuple[int, int]:
     """(rows, columns) from [columns, rows] = [n_x, n_y]."""
     try:
         a, b = v
@@ -565,7 +603,7 @@ def _grid_pair(v, fieldname: str) -> tuple[int, int]:
     return int(b), int(a)
 
 
-def zone_plate_k(sample_grid, relative_frequency: float) -> float:
+def zone_plate_k(sample_grid: Sequence[int], relative_frequency: float) -> float:
     """k (rad per sample²) such that the zone plate's local frequency k·ρ/π at the middle of the
     nearer edge (ρ = min(n_x, n_y)/2 samples) is ``relative_frequency`` × Nyquist (1/2 cycle per
     sample): k = π·relative_frequency/min(n_x, n_y)."""
@@ -573,17 +611,18 @@ def zone_plate_k(sample_grid, relative_frequency: float) -> float:
 
 
 def zone_plate_aliasing(
-    sample_grid=(128, 128),
-    output_grid=(512, 512),
+    sample_grid: Sequence[int] = (128, 128),
+    output_grid: Sequence[int] = (512, 512),
     k: float | None = None,
     relative_frequency: float | None = None,
     filter_name: str = "kaiser_sinc",
-    filter_params: dict | None = None,
+    filter_params: dict[str, Any] | None = None,
     amplitude: float = 1.0,
     limits: Limits | None = None,
     field_prefix: str = "",
 ) -> Aliasing:
-    """The lecture's experiment: the zone plate f = amplitude·sin(k((x − c_x)² + (y − c_y)²)),
+    """The zone-plate aliasing experiment (the zone plate as in Glassner 1995; pre- and postaliasing as in
+    Mitchell & Netravali 1988): the zone plate f = amplitude·sin(k((x − c_x)² + (y − c_y)²)),
     centred on the sample grid (c = (n_x/2, n_y/2) samples; continuous across the torus seam),
     sampled on ``sample_grid`` and reconstructed on ``output_grid`` (e.g. 128² → 512² with a
     30-wide Kaiser-windowed sinc, ``kaiser_sinc`` with half_width 15, or the Mitchell (1/3, 1/3)
@@ -596,6 +635,7 @@ def zone_plate_aliasing(
         raise InputError(field_prefix + "zone_plate", "give exactly one of k and relative_frequency")
     ny, nx = _grid_pair(sample_grid, field_prefix + "sample_grid")
     if k is None:
+        assert relative_frequency is not None  # exactly one of k and relative_frequency
         rf = float(relative_frequency)
         if not (math.isfinite(rf) and 0.0 <= rf <= 64.0):
             raise InputError(field_prefix + "zone_plate.relative_frequency", "relative_frequency must lie in [0, 64]")
@@ -606,7 +646,7 @@ def zone_plate_aliasing(
     cx, cy = nx / 2.0, ny / 2.0
     fmax = k * math.hypot(nx / 2.0, ny / 2.0) / math.pi
 
-    def zone(x, y):
+    def zone(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return amplitude * np.sin(k * ((x - cx) ** 2 + (y - cy) ** 2))
 
     res = aliasing_decomposition(

@@ -9,24 +9,79 @@ integrator (:func:`service.engine.integrator.integrate_function`) averages:
 
 normalised so that a uniform grey scene of radiance L gives F = L on the optical axis:
 F is the photon-weighted (Q_c(λ)·λ) mean spectral radiance seen by photosite i, in
-W·sr⁻¹·m⁻²·nm⁻¹.  Expected photoelectrons are then F_i · A · G₀ · T_eff · ∫ Q_c λ/(hc) dλ.
+W·sr⁻¹·m⁻²·nm⁻¹.  Expected photoelectrons are then F_i · A · G₀ · T_eff · ∫ Q_c λ/(hc) dλ (the EMVA 1288
+linear model's μ_e = η μ_p).  Scenes, photosites, optics, samplers and PSFs are the structural types of
+:mod:`service.engine.protocols`.
+
+Diffraction is the Airy pattern of a circular pupil (Airy 1835; Born & Wolf 1999, §8.5.2).  Scenes sampled
+along rays carry four hero wavelengths per ray (Wilkie et al. 2014), seeded per sample by SplitMix64
+(Steele, Lea & Flood 2014).
+
+References
+----------
+European Machine Vision Association (2021). EMVA Standard 1288: Standard for Characterization of Image
+Sensors and Cameras, Release 4.0 Linear. https://www.emva.org/standards-technology/emva-1288/
+
+Airy, G. B. (1835). On the diffraction of an object-glass with circular aperture. *Transactions of the
+Cambridge Philosophical Society*, 5, 283–291.
+
+Born, M. & Wolf, E. (1999). *Principles of Optics*, 7th ed. Cambridge University Press.
+https://doi.org/10.1017/CBO9781139644181
+
+Wilkie, A., Nawaz, S., Droske, M., Weidlich, A. & Hanika, J. (2014). Hero wavelength spectral sampling.
+*Computer Graphics Forum (EGSR 2014)*, 33(4), 123–131. https://doi.org/10.1111/cgf.12419
+
+Steele, G. L., Lea, D. & Flood, C. H. (2014). Fast splittable pseudorandom number generators.
+*Proceedings of OOPSLA 2014*, 453–472. https://doi.org/10.1145/2660193.2660195
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TypeGuard
 
 import numpy as np
+import numpy.typing as npt
+from scipy.special import j0, j1
 
 from service.engine.optics import Contact, Pinhole, ThinLens, disk_irradiance_factor
+from service.engine.protocols import PSF, Integrand, Optics, Photosites, RayOptics, RayScene, Scene
 from service.engine.scenes import Flicker, Spectral, Uniform, spectral_basis
 from service.engine.shutter import Shutter, flicker_exposure_factor
 from service.engine.spectra import Spectrum, integrate_product
 
+__all__ = [
+    "RAY_WAVELENGTHS",
+    "AiryPSF",
+    "ImagingPlan",
+    "WavelengthSampler",
+    "airy",
+    "make_integrand",
+    "make_ray_integrand",
+    "plan_imaging",
+    "plan_rays",
+    "sample_seeds",
+    "spectral_weights",
+    "splitmix64",
+]
+
+
+def _needs_rays(scene: Scene) -> TypeGuard[RayScene]:
+    """True for a scene sampled along rays (it declares ``needs_rays``, e.g. a 3-D Mitsuba scene)."""
+    return bool(getattr(scene, "needs_rays", False))
+
+
+def _makes_rays(optics: Optics) -> TypeGuard[RayOptics]:
+    """True for optics that generate camera rays (pinhole, thin lens)."""
+    return hasattr(optics, "rays")
+
 
 # ---------------------------------------------------------------- spectral weights
-def spectral_weights(responses: list[Spectrum], basis) -> tuple[np.ndarray, np.ndarray]:
+def spectral_weights(
+    responses: Sequence[Spectrum], basis: Sequence[Spectrum] | None
+) -> tuple[np.ndarray, np.ndarray]:
     """W[c, k] = ∫Q_c B_k λ dλ / ∫Q_c λ dλ (dimensionless per basis unit) and its line-only part.
 
     ``basis`` None (grey) gives W = 1.  Lines in B_k are integrated exactly (their weight × Q_c λ).
@@ -50,18 +105,18 @@ def spectral_weights(responses: list[Spectrum], basis) -> tuple[np.ndarray, np.n
 class WavelengthSampler:
     """Draw λ ∝ Q_c(λ)·λ for each class from a tabulated inverse CDF (0.25-nm grid)."""
 
-    def __init__(self, responses: list[Spectrum]):
+    def __init__(self, responses: Sequence[Spectrum]) -> None:
         lo = min(q.support_nm[0] for q in responses)
         hi = max(q.support_nm[1] for q in responses)
         grid = np.arange(lo, hi + 0.25, 0.25)
         self.grid = grid
-        self.cdfs = []
+        self.cdfs: list[np.ndarray] = []
         for q in responses:
             pdf = q(grid) * grid
             cdf = np.concatenate([[0.0], np.cumsum(0.5 * (pdf[1:] + pdf[:-1]) * np.diff(grid))])
             self.cdfs.append(cdf / cdf[-1])
 
-    def sample(self, u, cls):
+    def sample(self, u: np.ndarray, cls: np.ndarray) -> np.ndarray:
         """λ (nm) for canonical u (k, R, m) and per-photosite classes cls (k,)."""
         out = np.empty_like(u)
         for c in np.unique(cls):
@@ -75,7 +130,8 @@ class AiryPSF:
     """Diffraction-limited PSF of a circular pupil (Airy 1835): offsets drawn by inverse encircled energy.
 
     EE(v) = 1 − J0(v)² − J1(v)² with v = π r/(λ N) (Born & Wolf §8.5.2).  The pattern is truncated at
-    v = 80 (EE 0.992, i.e. 0.8 % of the energy, in the far rings, is dropped) and renormalised; the truncation is stated in the plan.
+    v = 80 (EE 0.992, i.e. 0.8 % of the energy, in the far rings, is dropped) and renormalised; the truncation
+    is stated in the plan.
     """
 
     V_MAX = 80.0
@@ -83,27 +139,31 @@ class AiryPSF:
     name = "diffraction"
     description = "Airy PSF of the working f-number at each wavelength (truncated at v = 80, EE 0.992)"
 
-    def __init__(self):
-        from scipy.special import j0, j1
-
+    def __init__(self) -> None:
         v = np.linspace(0.0, self.V_MAX, 20001)
         ee = 1.0 - j0(v) ** 2 - j1(v) ** 2
         ee = np.maximum.accumulate(ee)
         self.v = v
         self.ee = ee / ee[-1]
 
-    def offsets(self, u1, u2, wavelength_nm, f_number):
-        """(dx, dy) metres on the sensor for canonical u1, u2 at λ (nm) and working f-number."""
+    def offsets(
+        self, u1: np.ndarray, u2: np.ndarray, wavelength_nm: np.ndarray | None, f_number: float | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(dx, dy) metres on the sensor for canonical u1, u2 at λ (nm) and working f-number (both required:
+        ValueError without)."""
+        if wavelength_nm is None or f_number is None:
+            raise ValueError("the Airy pattern needs a wavelength and a working f-number")
         v = np.interp(u1, self.ee, self.v)
         r = v * (wavelength_nm * 1e-9) * f_number / math.pi
         phi = 2 * math.pi * u2
         return r * np.cos(phi), r * np.sin(phi)
 
 
-_AIRY = None
+_AIRY: AiryPSF | None = None
 
 
-def airy():
+def airy() -> AiryPSF:
+    """The shared :class:`AiryPSF` (its table is built once)."""
     global _AIRY
     if _AIRY is None:
         _AIRY = AiryPSF()
@@ -115,23 +175,25 @@ def airy():
 class ImagingPlan:
     """Per-dimension decisions; ``dims`` maps sampled dimensions to their columns in u."""
 
-    status: dict = field(default_factory=dict)  # dim -> "sampled" | "exact" | "dropped"
-    reason: dict = field(default_factory=dict)  # dim -> why
-    columns: dict = field(default_factory=dict)  # sampled dim -> slice into u
+    status: dict[str, str] = field(default_factory=dict)  # dim -> "sampled" | "exact" | "dropped"
+    reason: dict[str, str] = field(default_factory=dict)  # dim -> why
+    columns: dict[str, slice] = field(default_factory=dict)  # sampled dim -> slice into u
     dims: int = 0
     area_closed_form: bool = False
     flicker_exact: bool = False
     direction_closed_form: bool = False
     diffraction: bool = False
-    psf: object = None  # object with offsets(u1, u2, wavelength_nm, f_number) and needs_wavelength
+    psf: PSF | None = None  # offsets(u1, u2, wavelength_nm, f_number), needs_wavelength, description
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, dict[str, str]]:
+        """{dim: {"status", "reason"}} for area, direction, time and wavelength."""
         return {
             d: {"status": self.status[d], "reason": self.reason[d]} for d in ("area", "direction", "time", "wavelength")
         }
 
     @property
     def sampled(self) -> list[str]:
+        """The sampled dimensions, in the order area, direction, time, wavelength."""
         return [d for d in ("area", "direction", "time", "wavelength") if self.status[d] == "sampled"]
 
     def set_status(self, dim: str, status: str, reason: str) -> None:
@@ -154,23 +216,23 @@ class ImagingPlan:
         self.set_status(dim, "exact", reason)
 
 
-def _base(scene):
+def _base(scene: Scene) -> Scene:
     while isinstance(scene, (Spectral,)):
         scene = scene.base
     return scene
 
 
 def plan_imaging(
-    scene,
-    photosites,
-    optics,
+    scene: Scene,
+    photosites: Photosites,
+    optics: Optics,
     shutter: Shutter,
-    responses,
+    responses: Sequence[Spectrum],
     *,
     planner: bool = True,
     method: str = "auto",
     diffraction: bool = False,
-    psf=None,
+    psf: PSF | None = None,
 ) -> ImagingPlan:
     """Decide sampled / exact / dropped per dimension.
 
@@ -181,7 +243,7 @@ def plan_imaging(
     """
     if diffraction and psf is None:
         psf = airy()
-    if getattr(scene, "needs_rays", False):
+    if _needs_rays(scene):
         return plan_rays(optics, shutter, planner=planner, method=method, psf=psf)
     p = ImagingPlan(diffraction=psf is not None, psf=psf)
     diffraction = psf is not None
@@ -213,7 +275,7 @@ def plan_imaging(
     # area
     closed = False
     if method != "monte_carlo" and planner and box_ok and (static or p.flicker_exact):
-        probe = inner.base if p.flicker_exact else inner
+        probe = inner.base if p.flicker_exact and isinstance(inner, Flicker) else inner
         closed = probe.box_mean(np.array([0.0]), np.array([1e-9]), np.array([0.0]), np.array([1e-9])) is not None
     if method == "exact" and not closed:
         raise ValueError("no closed-form box integral for this scene, optics and shutter")
@@ -229,7 +291,8 @@ def plan_imaging(
         p.status["direction"], p.reason["direction"] = (
             "dropped",
             (
-                f"contact imaging, scene independent of direction: projected solid angle {optics.throughput_sr:.6g} sr exact"
+                "contact imaging, scene independent of direction: projected solid angle "
+                f"{optics.throughput_sr:.6g} sr exact"
             ),
         )
     elif isinstance(optics, Pinhole):
@@ -245,13 +308,13 @@ def plan_imaging(
         p.direction_closed_form = True
     else:
         p.status["direction"], p.reason["direction"] = "sampled", "thin-lens pupil sampled (defocus and cos⁴ emerge)"
-    if diffraction:
+    if psf is not None:
         p.reason["direction"] += "; " + psf.description
         if p.status["direction"] != "sampled":
             p.status["direction"] = "sampled"
 
     # wavelength
-    if diffraction and psf.needs_wavelength:
+    if psf is not None and psf.needs_wavelength:
         p.status["wavelength"], p.reason["wavelength"] = "sampled", "the PSF depends on λ: λ drawn ∝ Q(λ)·λ"
     elif basis is None:
         p.status["wavelength"], p.reason["wavelength"] = "dropped", "grey scene: ∫Q(λ)λ/(hc)dλ applied exactly"
@@ -286,17 +349,26 @@ def plan_imaging(
 
 # ---------------------------------------------------------------- integrand
 def make_integrand(
-    scene, photosites, optics, shutter: Shutter, responses, plan: ImagingPlan, output_matrix: np.ndarray | None = None
-):
+    scene: Scene,
+    photosites: Photosites,
+    optics: Optics,
+    shutter: Shutter,
+    responses: Sequence[Spectrum],
+    plan: ImagingPlan,
+    output_matrix: np.ndarray | None = None,
+) -> Integrand:
     """The per-sample value f_i(u) of the plan (see module docs).
 
     ``output_matrix`` (C_out × K), when given, replaces the per-class spectral contraction: every photosite
-    returns C_out channels Σ_k M[c, k]·coef_k (e.g. M = 683 ∫ cmf_c B_k dλ for CIE XYZ in cd/m² of a display
-    whose basis B_k are its primaries); the wavelength dimension must then be exact.
+    returns C_out channels Σ_k M[c, k]·coef_k (e.g. M = K_m ∫ cmf_c B_k dλ for CIE XYZ in cd/m² of a display
+    whose basis B_k are its primaries, K_m = ``colour.constants.CONSTANT_K_M`` lm/W); the wavelength dimension
+    must then be exact.
     """
-    if getattr(scene, "needs_rays", False):
+    if _needs_rays(scene):
         if output_matrix is not None:
             raise ValueError("a 3-D scene has no spectral basis for an output matrix")
+        if not _makes_rays(optics):
+            raise ValueError("a 3-D scene needs optics that generate rays (pinhole or thin_lens)")
         return make_ray_integrand(scene, photosites, optics, responses, plan)
     basis = spectral_basis(scene)
     W, WL = spectral_weights(responses, basis)
@@ -307,43 +379,50 @@ def make_integrand(
     aperture = photosites.aperture
     hx, hy = aperture.bounds() if hasattr(aperture, "bounds") else (0.0, 0.0)
 
-    flick = inner if plan.flicker_exact else None
+    flick = inner if plan.flicker_exact and isinstance(inner, Flicker) else None
 
-    def spectral(rad, cls, lam):
+    def spectral(rad: np.ndarray, cls: np.ndarray, lam: np.ndarray | None) -> np.ndarray:
         # rad: (k, R, m) for one basis/channel or (k, R, m, K)
+        out: np.ndarray
         if output_matrix is not None:
             if rad.ndim == 3:
                 rad = rad[..., None]
-            return np.einsum("krmK,cK->krmc", rad, output_matrix)
+            out = np.einsum("krmK,cK->krmc", rad, output_matrix)
+            return out
         if lam is None:
             w = W[cls]  # (k, K)
             if rad.ndim == 3:
-                return rad * w[:, 0][:, None, None]
-            return np.einsum("krmK,kK->krm", rad, w)
+                out = rad * w[:, 0][:, None, None]
+                return out
+            out = np.einsum("krmK,kK->krm", rad, w)
+            return out
         # sampled λ: continuous basis value at λ plus exact line weights
         if basis is None:
             return rad
         vals = np.stack([b(lam) for b in basis], axis=-1) + WL[cls][:, None, None, :]
         if rad.ndim == 3:
-            return rad * vals[..., 0]
-        return np.einsum("krmK,krmK->krm", rad, vals)
+            out = rad * vals[..., 0]
+            return out
+        out = np.einsum("krmK,krmK->krm", rad, vals)
+        return out
 
-    def f(idx, u):
+    def f(idx: np.ndarray, u: np.ndarray) -> np.ndarray:
         k = idx.shape[0]
         xc, yc = photosites.centres_at(idx)
         cls = photosites.class_at(idx)
         if plan.area_closed_form:
             x0, x1 = xc - hx, xc + hx
             y0, y1 = yc - hy, yc + hy
-            base = inner.base if plan.flicker_exact else inner
+            base = flick.base if flick is not None else inner
             rad = np.asarray(base.box_mean(x0, x1, y0, y1), dtype=np.float64)
             R, m = u.shape[1], u.shape[2]
             rad = np.broadcast_to(rad.reshape((k, 1, 1) + rad.shape[1:]), (k, R, m) + rad.shape[1:])
             lam = None
             if "wavelength" in plan.columns:
+                assert wl_sampler is not None  # a "wavelength" column exists only while it is sampled
                 lam = wl_sampler.sample(u[..., plan.columns["wavelength"]][..., 0], cls)
             val = spectral(rad, cls, lam)
-            if plan.flicker_exact:
+            if flick is not None:
                 rows = photosites.rows_at(idx)
                 fac = flicker_exposure_factor(
                     shutter,
@@ -360,14 +439,17 @@ def make_integrand(
         ys = dy + yc[:, None, None]
         lam = None
         if "wavelength" in plan.columns:
+            assert wl_sampler is not None  # a "wavelength" column exists only while it is sampled
             lam = wl_sampler.sample(u[..., plan.columns["wavelength"]][..., 0], cls)
         ud = u[..., plan.columns["direction"]] if "direction" in plan.columns else None
         if plan.diffraction:
+            assert plan.psf is not None and ud is not None  # diffraction samples the PSF's two columns
             du = ud[..., -2:]
             ox, oy = plan.psf.offsets(du[..., 0], du[..., 1], lam, optics.airy_f_number())
             xs = xs + ox
             ys = ys + oy
             ud = ud[..., :-2] if ud.shape[-1] > 2 else None
+        w: np.ndarray | None
         if isinstance(optics, ThinLens) and plan.direction_closed_form:
             qx, qy = xs * optics.magnification, ys * optics.magnification
             h = np.hypot(xs, ys)
@@ -380,9 +462,9 @@ def make_integrand(
         if "time" in plan.columns:
             rows = photosites.rows_at(idx)[:, None, None]
             t = shutter.sample(u[..., plan.columns["time"]][..., 0], rows)
-        rad = scene.radiance(qx, qy, t) if not plan.flicker_exact else inner.base.radiance(qx, qy, None)
+        rad = scene.radiance(qx, qy, t) if flick is None else flick.base.radiance(qx, qy, None)
         val = spectral(np.asarray(rad, dtype=np.float64), cls, lam)
-        if plan.flicker_exact:
+        if flick is not None:
             rows = photosites.rows_at(idx)
             fac = flicker_exposure_factor(
                 shutter,
@@ -406,8 +488,10 @@ def make_integrand(
 RAY_WAVELENGTHS = 4
 
 
-def plan_rays(optics, shutter: Shutter, *, planner: bool = True, method: str = "auto", psf=None) -> ImagingPlan:
-    """The plan for a scene that is sampled along rays (``needs_rays``, e.g. service.scenes3d.mitsuba_scene.RayScene).
+def plan_rays(
+    optics: Optics, shutter: Shutter, *, planner: bool = True, method: str = "auto", psf: PSF | None = None
+) -> ImagingPlan:
+    """The plan for a scene that is sampled along rays (``needs_rays``, e.g. a 3-D Mitsuba scene).
 
     Area is sampled (no closed form for a 3-D scene); direction is the pupil for a thin lens (dropped for a
     pinhole: one chief ray per sensor point); time is dropped (static: Mitsuba has no animated
@@ -473,14 +557,14 @@ def plan_rays(optics, shutter: Shutter, *, planner: bool = True, method: str = "
     return p
 
 
-def splitmix64(x) -> np.ndarray:
+def splitmix64(x: npt.ArrayLike) -> np.ndarray:
     """SplitMix64 finaliser (Steele, Lea & Flood 2014) on uint64 arrays (wrapping arithmetic)."""
-    x = np.asarray(x, dtype=np.uint64)
+    z = np.asarray(x, dtype=np.uint64)
     with np.errstate(over="ignore"):
-        x = x + np.uint64(0x9E3779B97F4A7C15)
-        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        return x ^ (x >> np.uint64(31))
+        z = z + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return z ^ (z >> np.uint64(31))
 
 
 def sample_seeds(u: np.ndarray) -> np.ndarray:
@@ -493,7 +577,9 @@ def sample_seeds(u: np.ndarray) -> np.ndarray:
     return (h >> np.uint64(32)).astype(np.uint32)
 
 
-def make_ray_integrand(scene, photosites, optics, responses, plan: ImagingPlan):
+def make_ray_integrand(
+    scene: RayScene, photosites: Photosites, optics: RayOptics, responses: Sequence[Spectrum], plan: ImagingPlan
+) -> Integrand:
     """Per-sample value for a scene sampled along rays: F_i = E_u[ mean_j L(ray, λ_j) · w_optics ].
 
     u → a point on the photosite aperture (area columns), a pupil point (direction columns, thin lens),
@@ -508,7 +594,7 @@ def make_ray_integrand(scene, photosites, optics, responses, plan: ImagingPlan):
     aperture = photosites.aperture
     offsets = np.arange(RAY_WAVELENGTHS) / RAY_WAVELENGTHS
 
-    def f(idx, u):
+    def f(idx: np.ndarray, u: np.ndarray) -> np.ndarray:
         k, R, m = u.shape[:3]
         n = R * m
         xc, yc = photosites.centres_at(idx)
@@ -520,6 +606,7 @@ def make_ray_integrand(scene, photosites, optics, responses, plan: ImagingPlan):
         ul = u[..., plan.columns["wavelength"]][..., 0]
         ud = u[..., plan.columns["direction"]] if "direction" in plan.columns else None
         if plan.diffraction:
+            assert plan.psf is not None and ud is not None  # diffraction samples the PSF's two columns
             lam0 = wl.sample(ul, cls)
             ox, oy = plan.psf.offsets(ud[..., -2], ud[..., -1], lam0, optics.airy_f_number())
             xs, ys = xs + ox, ys + oy
@@ -547,6 +634,7 @@ def make_ray_integrand(scene, photosites, optics, responses, plan: ImagingPlan):
             val = val * wa
         if w is not None:
             val = val * w
-        return val
+        result: np.ndarray = val
+        return result
 
     return f
