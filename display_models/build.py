@@ -2,9 +2,20 @@
 
 Used by service.app.display (``prefix = "display"``) and by service.app.build.build_scene for a display
 scene (``prefix = "scene.display"``).  Bad values raise service.engine.errors.InputError naming the field.
+
+The construction follows the display model of Farrell et al. (2008): spectral primaries scaled to the
+peak luminance, a transfer curve (EOTF) per channel, and a spatial model of the pixel.
+
+References
+----------
+Farrell, J. E., Ng, G., Ding, X., Larson, K. & Wandell, B. A. (2008). A display simulation toolbox for
+image quality evaluation. *Journal of Display Technology*, 4(2), 262–270.
+https://doi.org/10.1109/JDT.2008.918819
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -17,17 +28,30 @@ from .crt import CRT
 from .emission import DisplayEmission, DisplayModel
 from .ideal import FilterDisplay
 from .sample_and_hold import SampleAndHold
+from .spec import DisplayCommon, DisplayScene, DisplaySpec, ImageSpec
 from .subpixel import SubpixelPanel
 
+__all__ = [
+    "build_basis",
+    "build_emission",
+    "build_model",
+    "build_scene",
+    "linear_drives",
+    "output_grid",
+    "visual_angles_deg",
+]
 
-def build_basis(spec, prefix: str = "display") -> cm.Basis:
+
+def build_basis(spec: DisplayCommon, prefix: str = "display") -> cm.Basis:
     """Spectral basis (absolute primaries, plus ambient) of a display spec."""
     ambient = None
     if spec.ambient is not None:
         a = spec.ambient
-        refl = a.reflectance
-        if not isinstance(refl, (int, float)):
-            refl = Spectrum(refl.wavelengths_nm, refl.values)
+        refl: float | Spectrum
+        if isinstance(a.reflectance, (int, float)):
+            refl = a.reflectance
+        else:
+            refl = Spectrum(np.asarray(a.reflectance.wavelengths_nm), np.asarray(a.reflectance.values))
         try:
             ambient = cm.ambient_reflection(a.illuminant, a.illuminance_lux, refl)
         except ValueError as exc:
@@ -37,14 +61,15 @@ def build_basis(spec, prefix: str = "display") -> cm.Basis:
         if isinstance(prim, str):
             return cm.display_basis(prim, spec.peak_luminance_cd_m2, ambient)
         spd = tuple(
-            Spectrum(prim.wavelengths_nm, getattr(prim, c), name=f"table [{c}]") for c in ("red", "green", "blue")
+            Spectrum(np.asarray(prim.wavelengths_nm), np.asarray(getattr(prim, c)), name=f"table [{c}]")
+            for c in ("red", "green", "blue")
         )
         return cm.display_basis(spd, None if prim.absolute else spec.peak_luminance_cd_m2, ambient, name="table")
     except ValueError as exc:
         raise InputError(prefix + ".primaries", str(exc)) from None
 
 
-def linear_drives(code: np.ndarray, image_spec, spec, basis: cm.Basis) -> np.ndarray:
+def linear_drives(code: np.ndarray, image_spec: ImageSpec, spec: DisplayCommon, basis: cm.Basis) -> np.ndarray:
     """Relative linear drives (H, W, 3) from code values in [0, 1]: the display's EOTF and black level."""
     peak = basis.white_luminance_cd_m2
     if image_spec.encoding == "linear":
@@ -52,45 +77,74 @@ def linear_drives(code: np.ndarray, image_spec, spec, basis: cm.Basis) -> np.nda
     return cm.eotf(code, spec.eotf, peak_cd_m2=peak, black_cd_m2=spec.black_level_cd_m2, gamma=spec.gamma)
 
 
-def build_model(spec, rows: int, columns: int, basis: cm.Basis, prefix: str = "display") -> DisplayModel:
+def build_model(spec: DisplaySpec, rows: int, columns: int, basis: cm.Basis, prefix: str = "display") -> DisplayModel:
     """The display model of a spec for an image of rows × columns pixels."""
-    common = dict(rows=rows, columns=columns, pitch_m=spec.pitch_m, basis=basis, refresh_hz=spec.refresh_hz)
+    pitch_m, refresh_hz = spec.pitch_m, spec.refresh_hz
     try:
         if spec.kind == "sample_and_hold":
-            return SampleAndHold(fill_factor=spec.fill_factor, strobe_duty=spec.strobe_duty, **common)
+            return SampleAndHold(
+                rows=rows,
+                columns=columns,
+                pitch_m=pitch_m,
+                basis=basis,
+                refresh_hz=refresh_hz,
+                fill_factor=spec.fill_factor,
+                strobe_duty=spec.strobe_duty,
+            )
         if spec.kind == "crt":
             return CRT(
+                rows=rows,
+                columns=columns,
+                pitch_m=pitch_m,
+                basis=basis,
+                refresh_hz=refresh_hz,
                 spot_sigma_x=spec.spot_sigma_x,
                 spot_sigma_y=spec.spot_sigma_y,
                 mask_kind=spec.mask,
                 mask_pitch_m=spec.mask_pitch_m,
                 mask_open_fraction=spec.mask_open_fraction,
-                mask_offset_m=tuple(spec.mask_offset_m),
-                phosphor_decay_s=tuple(spec.phosphor_decay_s),
+                mask_offset_m=spec.mask_offset_m,
+                phosphor_decay_s=spec.phosphor_decay_s,
                 vertical_blanking=spec.vertical_blanking,
                 horizontal_blanking=spec.horizontal_blanking,
-                **common,
             )
         if spec.kind == "subpixel":
             return SubpixelPanel(
-                layout=spec.layout, aperture=tuple(spec.aperture), strobe_duty=spec.strobe_duty, **common
+                rows=rows,
+                columns=columns,
+                pitch_m=pitch_m,
+                basis=basis,
+                refresh_hz=refresh_hz,
+                layout=spec.layout,
+                aperture=spec.aperture,
+                strobe_duty=spec.strobe_duty,
             )
     except ValueError as exc:
         raise InputError(prefix, str(exc)) from None
     try:
         return FilterDisplay(
+            rows=rows,
+            columns=columns,
+            pitch_m=pitch_m,
+            basis=basis,
+            refresh_hz=refresh_hz,
             filter_name=spec.filter,
             filter_params=dict(spec.filter_params),
             clip_negative=spec.clip_negative,
             strobe_duty=spec.strobe_duty,
-            **common,
         )
     except ValueError as exc:
         raise InputError(prefix + ".filter_params", str(exc)) from None
 
 
 def build_emission(
-    spec, image_spec, code: np.ndarray, *, motion=(0.0, 0.0), tracking=(0.0, 0.0), prefix: str = "display"
+    spec: DisplaySpec,
+    image_spec: ImageSpec,
+    code: np.ndarray,
+    *,
+    motion: Sequence[float] = (0.0, 0.0),
+    tracking: Sequence[float] = (0.0, 0.0),
+    prefix: str = "display",
 ) -> DisplayEmission:
     """The time-varying emitted light of ``spec`` showing code values ``code`` (H, W, 3) in [0, 1]."""
     basis = build_basis(spec, prefix)
@@ -101,7 +155,7 @@ def build_emission(
     )
 
 
-def build_scene(scene_spec, code: np.ndarray) -> DisplayEmission:
+def build_scene(scene_spec: DisplayScene, code: np.ndarray) -> DisplayEmission:
     """A display scene (``scene.kind = "display"``) showing code values ``code`` (H, W, 3) in [0, 1], the
     decoded ``scene_spec.image``."""
     em = build_emission(

@@ -24,18 +24,41 @@ steady state makes it independent of where the frame starts), and ``instant`` (t
 emission at one time t, a static scene).  Content motion: frame n shows the image translated by
 v·n·T pixels (bilinear resampling, black outside); tracking: the observer (eye or camera) moves with
 velocity u px/s, so the light it sees at its coordinate x at time t is the display's at x + u·p·t.
+
+The model follows the display simulation of ISETCam/ISETBio (spectral primaries, a transfer curve and
+a per-primary subpixel intensity map: Farrell et al. 2008), extended in time (hold and strobe, Kurita
+2001; raster scan and phosphor decay, Keller 1997).
+
+References
+----------
+Farrell, J. E., Ng, G., Ding, X., Larson, K. & Wandell, B. A. (2008). A display simulation toolbox for
+image quality evaluation. *Journal of Display Technology*, 4(2), 262–270.
+https://doi.org/10.1109/JDT.2008.918819
+
+Kurita, T. (2001). Moving picture quality improvement for hold-type AM-LCDs. *SID Symposium Digest of
+Technical Papers*, 32(1), 986–989.
+
+Keller, P. A. (1997). *The Cathode-Ray Tube: Technology, History, and Applications*. Palisades Press.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy import ndimage
 
 from service.engine.scenes import Scene
+from service.engine.spectra import Spectrum
 
+from .colour_model import Basis
 from .kernels import Kernel1D
+from .masks import ApertureGrille, ShadowMask
 from .timing import HoldTiming, PhosphorResponse, ScanTiming
+
+__all__ = ["CHUNK_ELEMENTS", "MAX_PAST_FRAMES", "DisplayEmission", "DisplayModel", "EmitterType"]
 
 CHUNK_ELEMENTS = 1 << 21  # (samples × window) elements per vectorised block: bounds working memory
 MAX_PAST_FRAMES = 64  # CRT with moving content: explicit past frames before the periodic tail
@@ -46,7 +69,7 @@ class EmitterType:
     """Geometry of one kind of emitter (a primary's box pixel, subpixel or beam spot)."""
 
     primary: int  # 0, 1, 2 = R, G, B
-    offset_m: tuple  # (o_x, o_y) from the pixel centre, metres
+    offset_m: tuple[float, float]  # (o_x, o_y) from the pixel centre, metres
     kx: Kernel1D
     ky: Kernel1D
     phosphor: PhosphorResponse | None = None
@@ -59,14 +82,15 @@ class DisplayModel:
     rows: int
     columns: int
     pitch_m: float
-    basis: object  # colour_model.Basis
+    basis: Basis
     frame_period_s: float
     hold: HoldTiming | None = None
     scan: ScanTiming | None = None
-    mask = None
+    mask: ShadowMask | ApertureGrille | None = None
     clip_negative = False
 
     def emitters(self) -> list[EmitterType]:  # pragma: no cover - abstract
+        """The emitter types, in the order of :meth:`render`'s amplitude arrays."""
         raise NotImplementedError
 
     def render(self, drives: np.ndarray) -> list[np.ndarray]:  # pragma: no cover - abstract
@@ -80,12 +104,15 @@ class DisplayModel:
 
     @property
     def panel_half_extent_m(self) -> tuple[float, float]:
+        """Half width and half height of the panel, metres."""
         return 0.5 * self.columns * self.pitch_m, 0.5 * self.rows * self.pitch_m
 
     def has_negative_lobes(self) -> bool:
+        """True if an emitter profile takes negative values (an ideal sinc-like display)."""
         return False
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
+        """The model's parameters for responses (JSON-ready)."""
         return {
             "kind": self.kind,
             "rows": self.rows,
@@ -105,12 +132,12 @@ class DisplayEmission(Scene):
         model: DisplayModel,
         drives: np.ndarray,
         *,
-        motion_px_s=(0.0, 0.0),
-        tracking_px_s=(0.0, 0.0),
+        motion_px_s: Sequence[float] = (0.0, 0.0),
+        tracking_px_s: Sequence[float] = (0.0, 0.0),
         mode: str = "time_varying",
         instant_s: float | None = None,
         ambient: bool = False,
-    ):
+    ) -> None:
         self.model = model
         self.drives = np.ascontiguousarray(drives, dtype=np.float64)
         self.motion = (float(motion_px_s[0]), float(motion_px_s[1]))
@@ -119,8 +146,8 @@ class DisplayEmission(Scene):
         self.instant_s = instant_s
         self.ambient = bool(ambient)
         self._emitters = model.emitters()
-        self._frames: dict = {}
-        self._static = None
+        self._frames: dict[int, list[np.ndarray]] = {}
+        self._static: list[np.ndarray] | None = None
         if mode not in ("time_varying", "frame_average", "instant"):
             raise ValueError(f"unknown mode {mode!r}")
         if mode == "frame_average" and (self.moving or self.tracked):
@@ -129,37 +156,53 @@ class DisplayEmission(Scene):
             raise ValueError("instant mode needs instant_s")
         if mode == "frame_average" or (mode == "time_varying" and not self._time_dependent()):
             self._static = self._amplitudes(0)
-        elif mode == "instant":
+        elif mode == "instant" and instant_s is not None:  # (instant_s None was refused above)
             self._static = self._instant_amplitudes(float(instant_s))
 
     # ------------------------------------------------------------ Scene interface
     @property
     def moving(self) -> bool:
+        """True when the content moves (frame n is translated by v·n·T)."""
         return any(self.motion)
 
     @property
     def tracked(self) -> bool:
+        """True when the observer's gaze moves over the display."""
         return any(self.tracking)
+
+    def _instant_time(self) -> float:
+        """The time (s) of an "instant" mode emission."""
+        if self.instant_s is None:  # pragma: no cover - refused by __init__
+            raise ValueError("instant mode needs instant_s")
+        return self.instant_s
 
     def _time_dependent(self) -> bool:
         m = self.model
         return self.moving or self.tracked or m.scan is not None or (m.hold is not None and m.hold.varies_in_time)
 
     @property
-    def varies_in(self):
+    def varies_in(self) -> frozenset[str]:
         if self.mode == "time_varying" and self._time_dependent():
             return frozenset({"time"})
         return frozenset()
 
     @property
-    def spectral_basis(self):
+    def spectral_basis(self) -> tuple[Spectrum, ...]:
+        """(B_R, B_G, B_B[, B_ambient]) in W·sr⁻¹·m⁻²·nm⁻¹ per unit coefficient."""
         return self.model.basis.spectra if self.ambient else self.model.basis.spectra[:3]
 
     @property
     def channels(self) -> int:
         return 4 if self.ambient else 3
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Basis coefficients (..., K) at display-plane points (metres) and times t (seconds; None = 0).
 
         With ``wavelength_nm`` the spectral radiance Σ_k c_k B_k(λ) (W·sr⁻¹·m⁻²·nm⁻¹) instead.
@@ -170,8 +213,8 @@ class DisplayEmission(Scene):
         if self._static is not None:
             tf = None
             if self.mode == "instant" and self.tracked:
-                xf = xf + self.tracking[0] * self.model.pitch_m * self.instant_s
-                yf = yf + self.tracking[1] * self.model.pitch_m * self.instant_s
+                xf = xf + self.tracking[0] * self.model.pitch_m * self._instant_time()
+                yf = yf + self.tracking[1] * self.model.pitch_m * self._instant_time()
             out = self._field(xf, yf, self._static)
         else:
             tf = (
@@ -186,14 +229,14 @@ class DisplayEmission(Scene):
         if wavelength_nm is not None:
             lam = np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float64), shape)
             vals = np.stack([b(lam) for b in self.spectral_basis], axis=-1)
-            return np.sum(out * vals, axis=-1)
+            result: np.ndarray = np.sum(out * vals, axis=-1)
+            return result
         return out
 
-    def radiance_range(self):
+    def radiance_range(self) -> tuple[float, float]:
         """A bound (lo, hi) on the coefficients."""
         m = self.model
         dmax = float(self.drives.max()) if self.drives.size else 0.0
-        p2 = m.pitch_m**2
         peak_k = 0.0
         for e in self._emitters:
             kx = float(np.max(np.abs(e.kx.value(np.linspace(-e.kx.radius_m, e.kx.radius_m, 257)))))
@@ -213,10 +256,10 @@ class DisplayEmission(Scene):
         lo = -hi if (m.has_negative_lobes() and not m.clip_negative) else 0.0
         return (lo, hi * (1.0 + 1e-9) + 1e-300)
 
-    def max_frequency_cycles_per_m(self, half_extent_m):
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         return None
 
-    def box_mean(self, x0, x1, y0, y1):
+    def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         """Exact mean coefficients (..., K) over rectangles (metres): static modes, no mask, no clipping."""
         m = self.model
         if self._static is None or m.mask is not None or (m.clip_negative and m.has_negative_lobes()):
@@ -227,10 +270,10 @@ class DisplayEmission(Scene):
         shape = x0.shape
         a = [v.reshape(-1) for v in (x0, x1, y0, y1)]
         if self.mode == "instant" and self.tracked:
-            dx = self.tracking[0] * m.pitch_m * self.instant_s
-            dy = self.tracking[1] * m.pitch_m * self.instant_s
+            dx = self.tracking[0] * m.pitch_m * self._instant_time()
+            dy = self.tracking[1] * m.pitch_m * self._instant_time()
             a = [a[0] + dx, a[1] + dx, a[2] + dy, a[3] + dy]
-        out = self._box(*a, self._static)
+        out = self._box(a[0], a[1], a[2], a[3], self._static)
         if self.ambient:
             hx, hy = m.panel_half_extent_m
             cov = np.clip(np.minimum(a[1], hx) - np.maximum(a[0], -hx), 0, None) * np.clip(
@@ -264,6 +307,7 @@ class DisplayEmission(Scene):
         )
 
     def with_mode(self, mode: str) -> DisplayEmission:
+        """The same emission in another mode ("time_varying", "frame_average"; "instant" needs at_time)."""
         return DisplayEmission(
             self.model,
             self.drives,
@@ -278,12 +322,13 @@ class DisplayEmission(Scene):
         """Linear drives (rows, columns, 3) shown in frame n: the content translated by v·n·T pixels."""
         if not self.moving:
             return self.drives
-        from scipy import ndimage
-
         T = self.model.frame_period_s
         sx, sy = self.motion[0] * n * T, self.motion[1] * n * T
         # out(r, c) = in(r + sy, c − sx): ndimage.shift computes out(i) = in(i − shift)
-        return ndimage.shift(self.drives, (-sy, sx, 0.0), order=1, mode="constant", cval=0.0, prefilter=False)
+        shifted: np.ndarray = ndimage.shift(
+            self.drives, (-sy, sx, 0.0), order=1, mode="constant", cval=0.0, prefilter=False
+        )
+        return shifted
 
     def _amplitudes(self, n: int) -> list[np.ndarray]:
         """Rendered amplitudes of frame n (cached; safe under the integrator's worker threads)."""
@@ -310,6 +355,7 @@ class DisplayEmission(Scene):
         out = []
         for idx, e in enumerate(self._emitters):
             ph = e.phosphor
+            assert ph is not None  # a scanned display gives every emitter a phosphor
             if not self.moving:
                 out.append(self._amplitudes(0)[idx] * ph.periodic(s))
                 continue
@@ -322,12 +368,14 @@ class DisplayEmission(Scene):
             out.append(acc)
         return out
 
-    def _gather_frames(self, emitter_index: int, frames: np.ndarray, rows=None, cols=None) -> np.ndarray:
+    def _gather_frames(
+        self, emitter_index: int, frames: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None
+    ) -> np.ndarray:
         """Amplitude of emitter ``emitter_index`` at pixels (rows, cols) (default: all) in per-pixel frames."""
         frames = np.asarray(frames)
         out = np.empty(frames.shape)
         H, W = self.model.rows, self.model.columns
-        if rows is None:
+        if rows is None or cols is None:
             rows, cols = np.broadcast_arrays(np.arange(H)[:, None], np.arange(W)[None, :])
         for n in np.unique(frames):
             sel = frames == n
@@ -335,7 +383,14 @@ class DisplayEmission(Scene):
         return out
 
     # ------------------------------------------------------------ evaluation
-    def _candidates(self, e: EmitterType, xd, yd, extra_x=0.0, extra_y=0.0):
+    def _candidates(
+        self,
+        e: EmitterType,
+        xd: tuple[np.ndarray, np.ndarray],
+        yd: tuple[np.ndarray, np.ndarray],
+        extra_x: float = 0.0,
+        extra_y: float = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Candidate columns/rows (N, n) whose emitter support can reach the points (or rectangles)."""
         m = self.model
         p, H, W = m.pitch_m, m.rows, m.columns
@@ -360,14 +415,14 @@ class DisplayEmission(Scene):
         yr = (0.5 * (H - 1) - rows) * p + oy
         return cols, rows, vx, vy, xc, yr
 
-    def _blocks(self, n: int, e: EmitterType, extra_x=0.0, extra_y=0.0):
+    def _blocks(self, n: int, e: EmitterType, extra_x: float = 0.0, extra_y: float = 0.0) -> tuple[range, int]:
         m = self.model
         nx = min(np.floor((2 * e.kx.radius_m + extra_x) / m.pitch_m) + 2, m.columns)
         ny = min(np.floor((2 * e.ky.radius_m + extra_y) / m.pitch_m) + 2, m.rows)
         step = max(1, int(CHUNK_ELEMENTS // max(1, nx * ny)))
         return range(0, n, step), step
 
-    def _field(self, xd, yd, amps) -> np.ndarray:
+    def _field(self, xd: np.ndarray, yd: np.ndarray, amps: Sequence[np.ndarray]) -> np.ndarray:
         """Σ over emitters of A·k_x·k_y at points (N,) for static amplitude arrays: (N, 3) coefficients."""
         N = xd.shape[0]
         out = np.zeros((N, 3))
@@ -386,7 +441,7 @@ class DisplayEmission(Scene):
                 out[sl, e.primary] += np.einsum("ny,nyx,nx->n", ky, g, kx)
         return out
 
-    def _time_field(self, xd, yd, t) -> np.ndarray:
+    def _time_field(self, xd: np.ndarray, yd: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Coefficients (N, 3) at points and per-point times."""
         m = self.model
         N = xd.shape[0]
@@ -404,6 +459,7 @@ class DisplayEmission(Scene):
         t_rc_all = m.scan.excitation_times()
         for idx, e in enumerate(self._emitters):
             ph = e.phosphor
+            assert ph is not None  # a scanned display gives every emitter a phosphor
             A0 = self._amplitudes(0)[idx]
             if not self.moving and not np.any(A0):
                 continue
@@ -430,7 +486,9 @@ class DisplayEmission(Scene):
                 out[sl, e.primary] += np.einsum("ny,nyx,nx->n", ky, g, kx)
         return out
 
-    def _box(self, x0, x1, y0, y1, amps) -> np.ndarray:
+    def _box(
+        self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray, amps: Sequence[np.ndarray]
+    ) -> np.ndarray:
         """Exact mean over rectangles (N,) of the static field: (N, 3)."""
         N = x0.shape[0]
         out = np.zeros((N, 3))
@@ -451,7 +509,7 @@ class DisplayEmission(Scene):
                 out[sl, e.primary] += np.einsum("ny,nyx,nx->n", iy, g, ix) / ((a1 - a0) * (b1 - b0))
         return out
 
-    def _finish(self, out, xd, yd):
+    def _finish(self, out: np.ndarray, xd: np.ndarray, yd: np.ndarray) -> np.ndarray:
         """Mask, clipping and the ambient coefficient (display-plane points xd, yd)."""
         m = self.model
         if m.mask is not None:
@@ -483,3 +541,10 @@ class DisplayEmission(Scene):
         for idx, e in enumerate(self._emitters):
             out[e.primary] += float(np.sum(amps[idx])) * e.kx.integral * e.ky.integral
         return out
+
+
+if TYPE_CHECKING:  # static conformance with the engine's protocols (checked by mypy)
+    from service.engine import protocols
+
+    def _conformance(emission: DisplayEmission) -> None:
+        _scene: protocols.Scene = emission

@@ -11,6 +11,18 @@ two 1-D differences (closed-form box integral).
 - :class:`FilterKernel` — an ideal display's reconstruction filter h(u/p)/p from service.engine.filters
   (∫ = 1); K from a tabulated cumulative integral (Simpson on a 1/2048-sample grid aligned with the
   filter's breaks, cubic Hermite between nodes using h itself as the derivative: error < 1e-12).
+
+References
+----------
+Mitchell, D. P. & Netravali, A. N. (1988). Reconstruction filters in computer graphics. *Computer
+Graphics (SIGGRAPH '88)*, 22(4), 221–228. https://doi.org/10.1145/378456.378514
+
+Abramowitz, M. & Stegun, I. A. (Eds.) (1964). *Handbook of Mathematical Functions*, §7.1 (error
+function). National Bureau of Standards, Applied Mathematics Series 55.
+
+Farrell, J. E., Ng, G., Ding, X., Larson, K. & Wandell, B. A. (2008). A display simulation toolbox for
+image quality evaluation. *Journal of Display Technology*, 4(2), 262–270.
+https://doi.org/10.1109/JDT.2008.918819
 """
 
 from __future__ import annotations
@@ -19,23 +31,41 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 from scipy.special import erf
+
+from service.engine.filters import Filter
+
+__all__ = ["BoxKernel", "FilterKernel", "GaussianKernel", "Kernel1D"]
 
 
 class Kernel1D:
-    radius_m: float
-    integral: float  # ∫ k du over the support
+    """Base class of the 1-D emitter profiles k(u), u in metres (see the module docs)."""
+
     closed_form: bool = True
 
-    def value(self, u):  # pragma: no cover - abstract
+    @property
+    def radius_m(self) -> float:  # pragma: no cover - abstract
+        """Support half-width, metres: k(u) = 0 for |u| > radius_m."""
         raise NotImplementedError
 
-    def cumulative(self, u):  # pragma: no cover - abstract
+    @property
+    def integral(self) -> float:  # pragma: no cover - abstract
+        """∫ k du over the support (metres for a box, 1 for normalised profiles)."""
         raise NotImplementedError
 
-    def interval(self, a, b):
+    def value(self, u: npt.ArrayLike) -> np.ndarray:  # pragma: no cover - abstract
+        """k(u) at offsets u (metres)."""
+        raise NotImplementedError
+
+    def cumulative(self, u: npt.ArrayLike) -> np.ndarray:  # pragma: no cover - abstract
+        """K(u) = ∫_{−∞}^{u} k(s) ds."""
+        raise NotImplementedError
+
+    def interval(self, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
         """∫_a^b k(u) du (exact)."""
-        return self.cumulative(b) - self.cumulative(a)
+        result: np.ndarray = self.cumulative(b) - self.cumulative(a)
+        return result
 
 
 @dataclass(frozen=True)
@@ -45,19 +75,20 @@ class BoxKernel(Kernel1D):
     width_m: float
 
     @property
-    def radius_m(self):
+    def radius_m(self) -> float:
         return 0.5 * self.width_m
 
     @property
-    def integral(self):
+    def integral(self) -> float:
         return self.width_m
 
-    def value(self, u):
+    def value(self, u: npt.ArrayLike) -> np.ndarray:
         a = np.abs(u)
         h = 0.5 * self.width_m
-        return np.where(a < h, 1.0, np.where(a == h, 0.5, 0.0))
+        out: np.ndarray = np.where(a < h, 1.0, np.where(a == h, 0.5, 0.0))
+        return out
 
-    def cumulative(self, u):
+    def cumulative(self, u: npt.ArrayLike) -> np.ndarray:
         return np.clip(np.asarray(u, dtype=np.float64) + 0.5 * self.width_m, 0.0, self.width_m)
 
 
@@ -69,28 +100,30 @@ class GaussianKernel(Kernel1D):
     TRUNCATION = 6.0
 
     @property
-    def radius_m(self):
+    def radius_m(self) -> float:
         return self.TRUNCATION * self.sigma_m
 
     @property
-    def integral(self):
+    def integral(self) -> float:
         return 1.0
 
     @property
-    def _norm(self):
+    def _norm(self) -> float:
         return math.erf(self.TRUNCATION / math.sqrt(2.0))
 
-    def value(self, u):
+    def value(self, u: npt.ArrayLike) -> np.ndarray:
         s = self.sigma_m
-        u = np.asarray(u, dtype=np.float64)
-        v = np.exp(-0.5 * (u / s) ** 2) / (s * math.sqrt(2 * math.pi) * self._norm)
-        return np.where(np.abs(u) <= self.radius_m, v, 0.0)
+        ua = np.asarray(u, dtype=np.float64)
+        v = np.exp(-0.5 * (ua / s) ** 2) / (s * math.sqrt(2 * math.pi) * self._norm)
+        out: np.ndarray = np.where(np.abs(ua) <= self.radius_m, v, 0.0)
+        return out
 
-    def cumulative(self, u):
-        u = np.clip(np.asarray(u, dtype=np.float64), -self.radius_m, self.radius_m)
-        return 0.5 + 0.5 * erf(u / (self.sigma_m * math.sqrt(2.0))) / self._norm
+    def cumulative(self, u: npt.ArrayLike) -> np.ndarray:
+        uc = np.clip(np.asarray(u, dtype=np.float64), -self.radius_m, self.radius_m)
+        out: np.ndarray = 0.5 + 0.5 * erf(uc / (self.sigma_m * math.sqrt(2.0))) / self._norm
+        return out
 
-    def fourier(self, f):
+    def fourier(self, f: npt.ArrayLike) -> np.ndarray:
         """Analytic Fourier transform exp(−2π²σ²f²) (f in cycles/m; the 6σ truncation changes it by ~2e-9)."""
         return np.exp(-2.0 * (math.pi * self.sigma_m * np.asarray(f, dtype=np.float64)) ** 2)
 
@@ -99,12 +132,15 @@ class GaussianKernel(Kernel1D):
 class FilterKernel(Kernel1D):
     """A service.engine.filters filter h (x in samples, ∫h = 1) at pitch p: k(u) = h(u/p)/p, ∫k = 1."""
 
-    filt: object
+    filt: Filter
     pitch_m: float
     STEPS_PER_SAMPLE = 2048
-    _table: tuple = field(default=None, compare=False, repr=False)
+    # (nodes, normalised cumulative integral, total, radius): built by __post_init__, never None after it
+    _table: tuple[np.ndarray, np.ndarray, float, float] = field(  # type: ignore[assignment]
+        default=None, compare=False, repr=False
+    )
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         R = float(self.filt.radius)
         n = int(math.ceil(R * self.STEPS_PER_SAMPLE))
         x = np.linspace(-R, R, 2 * n + 1)
@@ -116,22 +152,22 @@ class FilterKernel(Kernel1D):
         total = float(c[-1])  # service.engine.filters normalises ∫h = 1; the table confirms it to ~1e-13
         object.__setattr__(self, "_table", (x, c / total, total, R))
 
-    def _h(self, x):
+    def _h(self, x: npt.ArrayLike) -> np.ndarray:
         return np.asarray(self.filt(np.asarray(x, dtype=np.float64)), dtype=np.float64)
 
     @property
-    def radius_m(self):
+    def radius_m(self) -> float:
         return float(self.filt.radius) * self.pitch_m
 
     @property
-    def integral(self):
+    def integral(self) -> float:
         return 1.0
 
-    def value(self, u):
+    def value(self, u: npt.ArrayLike) -> np.ndarray:
         total = self._table[2]
         return self._h(np.asarray(u, dtype=np.float64) / self.pitch_m) / (self.pitch_m * total)
 
-    def cumulative(self, u):
+    def cumulative(self, u: npt.ArrayLike) -> np.ndarray:
         x, c, total, R = self._table
         s = np.clip(np.asarray(u, dtype=np.float64) / self.pitch_m, -R, R)
         h = x[1] - x[0]
@@ -141,9 +177,10 @@ class FilterKernel(Kernel1D):
         d0 = self._h(np.nextafter(x[j], np.inf)) / total
         d1 = self._h(np.nextafter(x[j + 1], -np.inf)) / total
         t2, t3 = t * t, t * t * t
-        return (
+        out: np.ndarray = (
             (2 * t3 - 3 * t2 + 1) * c[j]
             + (t3 - 2 * t2 + t) * h * d0
             + (-2 * t3 + 3 * t2) * c[j + 1]
             + (t3 - t2) * h * d1
         )
+        return out

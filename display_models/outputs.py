@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -35,13 +36,13 @@ def spectral_exr_name(wavelength_nm: float) -> str:
 
 def output_grid_description(
     model: DisplayModel, oversampling: int, rows: int, columns: int, viewing_distance_m: float | None
-) -> dict:
+) -> dict[str, Any]:
     """Cell size (m), the centres' x and y range (m, panel centre, x right, y up) and, with a viewing
     distance, the visual angles of the cell centres (degrees) and pixels per degree on axis."""
     cell = model.pitch_m / oversampling
     xc = (np.arange(columns) - 0.5 * (columns - 1)) * cell
     yc = (0.5 * (rows - 1) - np.arange(rows)) * cell
-    grid: dict = {
+    grid: dict[str, Any] = {
         "cell_m": cell,
         "x_m": [float(xc[0]), float(xc[-1])],
         "y_m": [float(yc[0]), float(yc[-1])],
@@ -81,11 +82,11 @@ class DisplayOutputs:
     """
 
     temporal: str
-    grid: dict
+    grid: dict[str, Any]
     basis: Basis
     coefficients: np.ndarray
     spectral_wavelengths_nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    time_slices: list = field(default_factory=list)
+    time_slices: list[tuple[float, np.ndarray]] = field(default_factory=list)
 
     @property
     def white_luminance_cd_m2(self) -> float:
@@ -97,11 +98,12 @@ class DisplayOutputs:
 
     def spectral_radiance(self) -> np.ndarray:
         """(rows, columns, L) frame-averaged spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹, at the asked wavelengths."""
-        return self.coefficients @ self.basis.sample(self.spectral_wavelengths_nm)
+        result: np.ndarray = self.coefficients @ self.basis.sample(self.spectral_wavelengths_nm)
+        return result
 
-    def json_fields(self) -> dict:
+    def json_fields(self) -> dict[str, Any]:
         lam_b = self.basis_wavelengths_nm()
-        out: dict = {
+        out: dict[str, Any] = {
             "temporal": self.temporal,
             "grid": self.grid,
             "basis": {

@@ -3,26 +3,67 @@
 Importable before service.app.requests (which imports this module to build its unions): it defines its own
 ``Spec`` base with the same configuration (unknown fields and NaN/Inf refused) and imports nothing from
 service.app.requests.  Every display kind has working defaults: ``{"kind": "crt"}`` alone is valid.
+
+References
+----------
+IEC (1999). IEC 61966-2-1:1999, Multimedia systems and equipment — Colour measurement and management —
+Part 2-1: Colour management — Default RGB colour space — sRGB. International Electrotechnical Commission.
+
+ITU-R (2011). Recommendation ITU-R BT.1886: Reference electro-optical transfer function for flat panel
+displays used in HDTV studio production. International Telecommunication Union.
+
+SMPTE (2014). SMPTE ST 2084:2014, High Dynamic Range Electro-Optical Transfer Function of Mastering
+Reference Displays. https://doi.org/10.5594/SMPTE.ST2084.2014
+
+Farrell, J. E., Ng, G., Ding, X., Larson, K. & Wandell, B. A. (2008). A display simulation toolbox for
+image quality evaluation. *Journal of Display Technology*, 4(2), 262–270.
+https://doi.org/10.1109/JDT.2008.918819
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, Self, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
-from service.engine.filters import FILTER_NAMES
+from service.engine.filters import FilterName
+
+__all__ = [
+    "DISPLAY_KINDS",
+    "EOTF_NAMES",
+    "LAYOUTS",
+    "MASKS",
+    "PRIMARY_PRESETS",
+    "AmbientSpec",
+    "CRTDisplay",
+    "DisplayCommon",
+    "DisplayRequestFields",
+    "DisplayScene",
+    "DisplaySpec",
+    "DisplayViewing",
+    "FilterDisplaySpec",
+    "ImageSpec",
+    "PrimariesTable",
+    "ReflectanceTable",
+    "SampleAndHoldDisplay",
+    "Spec",
+    "SubpixelDisplay",
+]
 
 #: literal copies (importing the specs must not import colour-science); tests check them against the code
-EOTF_NAMES = ("srgb", "gamma", "bt1886", "pq", "linear")
+EOTFName = Literal["srgb", "gamma", "bt1886", "pq", "linear"]
+EOTF_NAMES: tuple[str, ...] = get_args(EOTFName)
 PRIMARY_PRESETS = ("srgb", "Typical CRT Brainard 1997", "Apple Studio Display")
-LAYOUTS = ("rgb_stripe", "bgr_stripe", "delta", "pentile_rgbg")
-MASKS = ("shadow_mask", "aperture_grille", "none")
+LayoutName = Literal["rgb_stripe", "bgr_stripe", "delta", "pentile_rgbg"]
+LAYOUTS: tuple[str, ...] = get_args(LayoutName)
+MaskName = Literal["shadow_mask", "aperture_grille", "none"]
+MASKS: tuple[str, ...] = get_args(MaskName)
 DISPLAY_KINDS = ("sample_and_hold", "crt", "subpixel", "filter")
 
 
 class Spec(BaseModel):
-    """Same configuration as service.app.requests.Spec; defined here so this module imports before service.app.requests."""
+    """Same configuration as service.app.requests.Spec; defined here so this module imports before
+    service.app.requests."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -45,7 +86,7 @@ class ImageSpec(Spec):
     )
 
     @model_validator(mode="after")
-    def _one_source(self):
+    def _one_source(self) -> Self:
         if (self.values is None) == (self.data_base64 is None):
             raise ValueError("give exactly one of values or data_base64")
         if self.data_base64 is not None and self.format is None:
@@ -54,7 +95,7 @@ class ImageSpec(Spec):
 
 
 # ---------------------------------------------------------------- colour
-def _check_table(w, cols: dict):
+def _check_table(w: list[float], cols: dict[str, list[float]]) -> None:
     if len(w) < 2:
         raise ValueError("wavelengths_nm needs at least two samples")
     if any(b <= a for a, b in zip(w, w[1:])):
@@ -83,7 +124,7 @@ class PrimariesTable(Spec):
     )
 
     @model_validator(mode="after")
-    def _check(self):
+    def _check(self) -> Self:
         _check_table(self.wavelengths_nm, {"red": self.red, "green": self.green, "blue": self.blue})
         return self
 
@@ -95,7 +136,7 @@ class ReflectanceTable(Spec):
     values: list[float] = Field(max_length=100000, description="reflectance factor, 0–1")
 
     @model_validator(mode="after")
-    def _check(self):
+    def _check(self) -> Self:
         _check_table(self.wavelengths_nm, {"values": self.values})
         if max(self.values) > 1:
             raise ValueError("reflectance factors must not exceed 1")
@@ -128,7 +169,7 @@ class DisplayCommon(Spec):
         "'Typical CRT Brainard 1997', 'Apple Studio Display': colour-science's measured "
         "primaries) or a table {wavelengths_nm, red, green, blue}",
     )
-    eotf: Literal[EOTF_NAMES] = Field("srgb", description="code value → light: srgb, gamma, bt1886, pq, linear")
+    eotf: EOTFName = Field("srgb", description="code value → light: srgb, gamma, bt1886, pq, linear")
     gamma: float = Field(2.2, gt=0.0, le=10.0, description="exponent of the `gamma` EOTF")
     refresh_hz: float = Field(60.0, gt=0.0, le=1e5, description="frames per second")
     ambient: AmbientSpec | None = Field(None, description="ambient light reflected by the screen")
@@ -141,7 +182,7 @@ class DisplayCommon(Spec):
 
     @field_validator("primaries", mode="before")
     @classmethod
-    def _primaries(cls, v):
+    def _primaries(cls, v: Any) -> Any:
         if isinstance(v, str):
             if v not in PRIMARY_PRESETS:
                 raise ValueError(f"unknown primaries {v!r}; use one of {', '.join(PRIMARY_PRESETS)} or a table")
@@ -156,7 +197,7 @@ class DisplayCommon(Spec):
         return v
 
     @model_validator(mode="after")
-    def _black(self):
+    def _black(self) -> Self:
         if self.black_level_cd_m2 >= self.peak_luminance_cd_m2:
             raise ValueError("black_level_cd_m2 must be below peak_luminance_cd_m2")
         return self
@@ -176,10 +217,10 @@ class CRTDisplay(DisplayCommon):
     kind: Literal["crt"]
     pitch_m: float = Field(3.0e-4, gt=0.0, le=1.0, description="addressed pixel pitch, metres")
     primaries: str | PrimariesTable = Field("Typical CRT Brainard 1997", description="as for all kinds")
-    eotf: Literal[EOTF_NAMES] = Field("bt1886", description="code value → light (BT.1886: the CRT reference)")
+    eotf: EOTFName = Field("bt1886", description="code value → light (BT.1886: the CRT reference)")
     spot_sigma_x: float = Field(0.5, gt=0.0, le=100.0, description="Gaussian spot σ along x, in pixel pitches")
     spot_sigma_y: float = Field(0.5, gt=0.0, le=100.0, description="Gaussian spot σ along y, in pixel pitches")
-    mask: Literal[MASKS] = Field(
+    mask: MaskName = Field(
         "shadow_mask", description="shadow_mask (delta dot triads), aperture_grille (vertical stripes) or none"
     )
     mask_pitch_m: float = Field(
@@ -205,7 +246,7 @@ class CRTDisplay(DisplayCommon):
     horizontal_blanking: float = Field(0.2, ge=0.0, le=0.9, description="fraction of each line in retrace")
 
     @model_validator(mode="after")
-    def _mask(self):
+    def _mask(self) -> Self:
         if self.mask == "shadow_mask" and self.mask_open_fraction is not None and self.mask_open_fraction > 0.9069:
             raise ValueError("mask_open_fraction of a shadow mask must not exceed 0.9069 (touching dots)")
         return self
@@ -215,7 +256,7 @@ class SubpixelDisplay(DisplayCommon):
     """A panel of subpixel boxes (LCD/OLED), held for each frame."""
 
     kind: Literal["subpixel"]
-    layout: Literal[LAYOUTS] = Field("rgb_stripe", description="rgb_stripe, bgr_stripe, delta, pentile_rgbg")
+    layout: LayoutName = Field("rgb_stripe", description="rgb_stripe, bgr_stripe, delta, pentile_rgbg")
     aperture: tuple[Annotated[float, Field(gt=0.0, le=1.0)], Annotated[float, Field(gt=0.0, le=1.0)]] = Field(
         (0.8, 0.9), description="emitting fraction of each subpixel cell's width and height"
     )
@@ -223,10 +264,10 @@ class SubpixelDisplay(DisplayCommon):
 
 
 class FilterDisplaySpec(DisplayCommon):
-    """An ideal display reconstructing with a filter of service/filters.py (separable 2-D)."""
+    """An ideal display reconstructing with a filter of service.engine.filters (separable 2-D)."""
 
     kind: Literal["filter"]
-    filter: Literal[FILTER_NAMES] = Field("mitchell_netravali", description="reconstruction filter name")
+    filter: FilterName = Field("mitchell_netravali", description="reconstruction filter name")
     filter_params: dict[str, float] = Field(
         default_factory=dict,
         description="the filter's parameters in pixel units, e.g. {half_width: 15, beta: 6} for kaiser_sinc",

@@ -17,17 +17,37 @@ The emitting aperture of a cell is a centred box of (aperture_x·cell width) × 
 A cell emits (Σ of the drives it renders)·p²/(aperture area) inside its aperture, so a pixel's light of
 each primary (∫ c_k dA = drive·p²) is independent of the apertures, and a uniform full-white field has
 mean luminance equal to the peak luminance.
+
+References
+----------
+Elliott, C. H. B., Credelle, T. L., Han, S., Im, M. H., Higgins, M. F. & Higgins, P. (2003).
+Development of the PenTile Matrix™ color AMLCD subpixel architecture and rendering algorithms.
+*Journal of the Society for Information Display*, 11(1), 89–98.
+
+Platt, J. C. (2000). Optimal filtering for patterned displays. *IEEE Signal Processing Letters*, 7(7),
+179–181. https://doi.org/10.1109/97.847362
+
+Farrell, J. E., Ng, G., Ding, X., Larson, K. & Wandell, B. A. (2008). A display simulation toolbox for
+image quality evaluation. *Journal of Display Technology*, 4(2), 262–270.
+https://doi.org/10.1109/JDT.2008.918819
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
+from .colour_model import Basis
 from .emission import DisplayModel, EmitterType
 from .kernels import BoxKernel
 from .timing import HoldTiming
+
+__all__ = ["LAYOUTS", "SubpixelPanel"]
+
+#: Which pixels have a cell: None (all), ("row", parity) or ("checker", parity of row + column).
+_Where = tuple[str, int] | None
 
 LAYOUTS = ("rgb_stripe", "bgr_stripe", "delta", "pentile_rgbg")
 
@@ -39,23 +59,23 @@ class SubpixelPanel(DisplayModel):
     rows: int
     columns: int
     pitch_m: float
-    basis: object
+    basis: Basis
     layout: str = "rgb_stripe"
-    aperture: tuple = (0.8, 0.9)
+    aperture: tuple[float, float] = (0.8, 0.9)
     refresh_hz: float = 60.0
     strobe_duty: float = 1.0
     kind = "subpixel"
     hold: HoldTiming = field(init=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.layout not in LAYOUTS:
             raise ValueError(f"unknown layout {self.layout!r}; known: {', '.join(LAYOUTS)}")
         self.frame_period_s = 1.0 / self.refresh_hz
         self.hold = HoldTiming(self.frame_period_s, self.strobe_duty)
         p = self.pitch_m
         ax, ay = self.aperture
-        self._emitters = []
-        self._rules = []  # per emitter: (primary, row parity or None, rule)
+        self._emitters: list[EmitterType] = []
+        self._rules: list[tuple[int, _Where, float]] = []  # per emitter: (primary, where, amplitude scale)
         if self.layout in ("rgb_stripe", "bgr_stripe"):
             order = (0, 1, 2) if self.layout == "rgb_stripe" else (2, 1, 0)
             for pos, k in enumerate(order):
@@ -69,22 +89,23 @@ class SubpixelPanel(DisplayModel):
             self._add(2, (-0.25 * p, 0.0), p / 2.0, p, ("checker", 1))
             self._add(1, (0.25 * p, 0.0), p / 2.0, p, None)
 
-    def _add(self, k, offset, cell_w, cell_h, where):
+    def _add(self, k: int, offset: tuple[float, float], cell_w: float, cell_h: float, where: _Where) -> None:
         w, h = self.aperture[0] * cell_w, self.aperture[1] * cell_h
         self._emitters.append(EmitterType(k, offset, BoxKernel(w), BoxKernel(h)))
         self._rules.append((k, where, self.pitch_m**2 / (w * h)))
 
-    def emitters(self):
+    def emitters(self) -> list[EmitterType]:
         return self._emitters
 
-    def _where(self, where) -> np.ndarray:
+    def _where(self, where: _Where) -> np.ndarray:
         r = np.arange(self.rows)[:, None]
         c = np.arange(self.columns)[None, :]
         if where is None:
             return np.ones((self.rows, self.columns), dtype=bool)
         if where[0] == "row":
             return np.broadcast_to((r % 2) == where[1], (self.rows, self.columns))
-        return ((r + c) % 2) == where[1]
+        result: np.ndarray = ((r + c) % 2) == where[1]
+        return result
 
     @staticmethod
     def pentile_render(d: np.ndarray, has: np.ndarray) -> np.ndarray:
@@ -102,7 +123,7 @@ class SubpixelPanel(DisplayModel):
             out[first, 0] += d[first, 0]  # a one-column panel keeps it
         return out
 
-    def render(self, drives):
+    def render(self, drives: np.ndarray) -> list[np.ndarray]:
         out = []
         for k, where, scale in self._rules:
             d = drives[..., k]
@@ -113,7 +134,7 @@ class SubpixelPanel(DisplayModel):
             out.append(a * scale)
         return out
 
-    def describe(self):
+    def describe(self) -> dict[str, Any]:
         return {
             **super().describe(),
             "layout": self.layout,
@@ -124,7 +145,10 @@ class SubpixelPanel(DisplayModel):
                 {
                     "primary": "RGB"[e.primary],
                     "offset_px": [e.offset_m[0] / self.pitch_m, e.offset_m[1] / self.pitch_m],
-                    "size_px": [e.kx.width_m / self.pitch_m, e.ky.width_m / self.pitch_m],
+                    "size_px": [
+                        cast(BoxKernel, e.kx).width_m / self.pitch_m,
+                        cast(BoxKernel, e.ky).width_m / self.pitch_m,
+                    ],
                 }
                 for e in self._emitters[:6]
             ],

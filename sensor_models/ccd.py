@@ -35,17 +35,54 @@ Fixed patterns (PRNU, DSNU) are seeded by the sensor's ``serial_seed`` alone, ne
 seed: the same sensor shows the same pattern in every capture.  Row r of a pattern comes from its own
 random stream keyed by (serial_seed, pattern, r), so a sub-array that starts at the top-left corner
 sees exactly the top-left crop of the full sensor's pattern.
+
+Shot noise uses numpy's Poisson generator (the PTRS transformed rejection of Hörmann 1993 for large
+means); blooming is the Lindley (1952) recursion of a queue, solved in closed form.
+
+References
+----------
+European Machine Vision Association (2021). EMVA Standard 1288: Standard for Characterization of Image
+Sensors and Cameras, Release 4.0 Linear. https://www.emva.org/standards-technology/emva-1288/
+
+Janesick, J. R. (2007). *Photon Transfer: DN → λ*. SPIE Press. https://doi.org/10.1117/3.725073
+
+Hörmann, W. (1993). The transformed rejection method for generating Poisson random variables.
+*Insurance: Mathematics and Economics*, 12(1), 39–45. https://doi.org/10.1016/0167-6687(93)90997-4
+
+Lindley, D. V. (1952). The theory of queues with a single server. *Mathematical Proceedings of the
+Cambridge Philosophical Society*, 48(2), 277–289. https://doi.org/10.1017/S0305004100027638
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from service.engine.photosites import BoxAperture, GridPhotosites
+from service.engine.spectra import HC_J_NM, Spectrum, colour_science, flat
+
+if TYPE_CHECKING:  # the request spec imports this module (for the defaults); only the annotation needs it
+    from sensor_models.spec import CCDSensor
+
+__all__ = [
+    "BAYER",
+    "CCD",
+    "MONO",
+    "Electronics",
+    "bloom_columns",
+    "ccd_default",
+    "cfa_pattern",
+    "electronics_default",
+    "from_spec",
+    "poisson",
+    "qe_preset_curves",
+]
 
 #: Bayer mosaics, rows top first: photosite (row 0, col 0) gets pattern[0][0].
 BAYER = {
@@ -78,7 +115,7 @@ class Electronics:
     quantization: bool = True
 
 
-def cfa_pattern(cfa) -> tuple[tuple[str, ...], ...]:
+def cfa_pattern(cfa: str | Sequence[Sequence[str]]) -> tuple[tuple[str, ...], ...]:
     """The repeating pattern (rows of class names) of ``"mono"``, a Bayer name, or an explicit pattern.
 
     Raises ValueError for an unknown name or a pattern that does not tile (ragged or empty rows).
@@ -166,8 +203,8 @@ class CCD:
     conversion_gain_dn_per_e: float = 0.2
     offset_dn: float = 0.0
     bit_depth: int = 12
-    cfa: tuple = MONO
-    qe_curves: tuple = ()
+    cfa: tuple[tuple[str, ...], ...] = MONO
+    qe_curves: tuple[tuple[str, Spectrum], ...] = ()
     temperature_c: float = 20.0
     dark_reference_temperature_c: float = 20.0
     dark_doubling_k: float = 8.0
@@ -179,7 +216,7 @@ class CCD:
     acceptance_half_angle_deg: float | None = None
     contact_f_number: float | None = field(init=False, default=None)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "cfa", cfa_pattern(self.cfa))
         object.__setattr__(self, "qe_curves", tuple((str(n), s) for n, s in self.qe_curves))
         known = {n for n, _ in self.qe_curves} | {"mono"}
@@ -235,16 +272,14 @@ class CCD:
         names = self.class_names
         return np.array([[names.index(n) for n in row] for row in self.cfa], dtype=np.int32)
 
-    def class_map(self, shape=None) -> np.ndarray:
+    def class_map(self, shape: tuple[int, int] | None = None) -> np.ndarray:
         """Class index of every photosite of a (rows, columns) array (default: the whole sensor)."""
         r, c = shape if shape is not None else (self.rows, self.columns)
         p = self.cfa_indices
         return np.tile(p, (-(-r // p.shape[0]), -(-c // p.shape[1])))[:r, :c]
 
-    def quantum_efficiency_curves(self) -> list:
+    def quantum_efficiency_curves(self) -> list[Spectrum]:
         """η_c(λ) per spectral class (electrons per photon) as :class:`service.engine.spectra.Spectrum`."""
-        from service.engine.spectra import flat
-
         table = dict(self.qe_curves)
         out = []
         for name in self.class_names:
@@ -268,8 +303,6 @@ class CCD:
 
     def photons_per_unit_radiance(self, exposure_s: float) -> float:
         """Photons per photosite per exposure for grey radiance 1 W·sr⁻¹·m⁻²·nm⁻¹ over the mono band."""
-        from service.engine.spectra import HC_J_NM
-
         l1, l2 = self.wavelength_range_nm
         spectral = (l2 * l2 - l1 * l1) * 0.5 / HC_J_NM
         return self.active_area_m2 * self.projected_solid_angle_sr * exposure_s * spectral
@@ -287,9 +320,8 @@ class CCD:
     @property
     def dark_current_at_temperature_e_per_s(self) -> float:
         """I_dark(T) = I_dark(T_ref) · 2^((T − T_ref)/T_d), e⁻/s per photosite."""
-        return self.dark_current_e_per_s * 2.0 ** (
-            (self.temperature_c - self.dark_reference_temperature_c) / self.dark_doubling_k
-        )
+        doubling: float = 2.0 ** ((self.temperature_c - self.dark_reference_temperature_c) / self.dark_doubling_k)
+        return self.dark_current_e_per_s * doubling
 
     def dark_electrons(self, exposure_s: float) -> float:
         """Mean dark charge μd (e⁻) collected during ``exposure_s``."""
@@ -301,15 +333,15 @@ class CCD:
         adc = (self.max_dn - self.offset_dn) / self.conversion_gain_dn_per_e
         return float(min(self.full_well_e, adc))
 
-    def fixed_pattern(self, kind: str, shape) -> np.ndarray:
+    def fixed_pattern(self, kind: str, shape: int | Sequence[int]) -> np.ndarray:
         """The sensor's standard-normal fixed pattern ``kind`` ("prnu" or "dsnu") for an array ``shape``.
 
         2-D (r, c) arrays get rows 0..r−1, columns 0..c−1 of the pattern (the top-left crop); other
         shapes are read as one row of the pattern.  Depends on ``serial_seed`` only.
         """
-        shape = (int(shape),) if np.isscalar(shape) else tuple(int(s) for s in shape)
-        r, c = shape if len(shape) == 2 else (1, int(np.prod(shape)))
-        return _pattern(int(self.serial_seed), _PATTERN_CODES[kind], r, c).reshape(shape)
+        dims = (int(shape),) if isinstance(shape, (int, np.integer)) else tuple(int(s) for s in shape)
+        r, c = dims if len(dims) == 2 else (1, math.prod(dims))
+        return _pattern(int(self.serial_seed), _PATTERN_CODES[kind], r, c).reshape(dims)
 
     def collect(
         self,
@@ -351,6 +383,26 @@ class CCD:
             v = np.floor(v + 0.5)
             np.clip(v, 0.0, float(self.max_dn), out=v)
         return v
+
+
+def _field_default(cls: type, name: str) -> Any:
+    """The default value of dataclass field ``name`` of ``cls`` (KeyError if it has none)."""
+    for fl in dataclasses.fields(cls):
+        if fl.name == name and fl.default is not dataclasses.MISSING:
+            return fl.default
+    raise KeyError(f"{cls.__name__}.{name} has no default")
+
+
+def ccd_default(name: str) -> Any:
+    """The default of :class:`CCD` field ``name`` (in the field's units).  The request specification
+    (:class:`sensor_models.spec.CCDSensor`) takes its defaults from here, so the two cannot drift apart."""
+    return _field_default(CCD, name)
+
+
+def electronics_default(name: str) -> bool:
+    """The default of :class:`Electronics` switch ``name`` (the request's ``ElectronicsSpec`` reads it)."""
+    value: bool = _field_default(Electronics, name)
+    return value
 
 
 def _sin2_cone(f_number: float | None) -> float:
@@ -415,7 +467,8 @@ def _sweep(base: np.ndarray, src: np.ndarray, capacity: float) -> np.ndarray:
     s = np.cumsum(x, axis=0)
     out = s - np.minimum.accumulate(np.minimum(s, 0.0), axis=0)
     prev = np.vstack([np.zeros((1,) + out.shape[1:]), out[:-1]])
-    return base + (prev + src - out)
+    new: np.ndarray = base + (prev + src - out)
+    return new
 
 
 def poisson(rng: np.random.Generator, lam: np.ndarray) -> np.ndarray:
@@ -436,12 +489,10 @@ def poisson(rng: np.random.Generator, lam: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- from a request spec
-def qe_preset_curves(name: str, peak) -> dict:
+def qe_preset_curves(name: str, peak: float | dict[str, float]) -> dict[str, Spectrum]:
     """colour-science's measured camera sensitivities (``colour.MSDS_CAMERA_SENSITIVITIES[name]``) as
     η curves R, G, B.  The data are relative (each channel peaks at 1); each channel is scaled so its
     peak is ``peak`` (a float, or a dict per class), electrons per photon."""
-    from service.engine.spectra import Spectrum, colour_science
-
     colour = colour_science()
     m = colour.MSDS_CAMERA_SENSITIVITIES[name]
     w = np.asarray(m.wavelengths, dtype=np.float64)
@@ -455,12 +506,11 @@ def qe_preset_curves(name: str, peak) -> dict:
     return out
 
 
-def from_spec(spec) -> CCD:
+def from_spec(spec: CCDSensor) -> CCD:
     """The engine's CCD from a validated :class:`sensor_models.spec.CCDSensor`."""
-    from service.engine.spectra import Spectrum
-
-    curves = {}
+    curves: dict[str, Spectrum] = {}
     if spec.qe_preset is not None:
+        assert spec.qe_peak is not None  # the spec requires qe_peak with qe_preset
         curves.update(qe_preset_curves(spec.qe_preset, spec.qe_peak))
     for name, c in (spec.qe_curves or {}).items():
         curves[name] = Spectrum(
@@ -478,7 +528,7 @@ def from_spec(spec) -> CCD:
         pitch_m=spec.pitch_m,
         fill_factor=spec.fill_factor,
         quantum_efficiency=spec.quantum_efficiency,
-        wavelength_range_nm=tuple(spec.wavelength_range_nm),
+        wavelength_range_nm=spec.wavelength_range_nm,
         f_number=spec.f_number,
         full_well_e=spec.full_well_e,
         read_noise_e=spec.read_noise_e,

@@ -16,8 +16,8 @@ Measurement series (per colour channel; pixels of the other classes are simulate
 - dark pairs at several exposure times (dark current);
 - stacks of ``spatial_frames`` frames in the dark and at 50 % of saturation (DSNU, PRNU).
 
-Analysis (EMVA 1288 R4.0 linear, as collected in /work/shared/reference/physics.md; the saturation point
-as in the EMVA reference implementation ``emva1288``):
+Analysis (EMVA 1288 Release 4.0, linear camera model; the saturation point as in the EMVA reference
+implementation ``emva1288``):
 
 - μy = mean of (A + B)/2, σy² = Σ((A − μA) − (B − μB))²/(2(N − 1)) (A − B cancels fixed patterns);
 - saturation: the step of maximal σy² (μp.sat, μy.sat); μe.sat = η μp.sat;
@@ -34,15 +34,44 @@ The EMVA saturation capacity (the variance maximum) lies a few σ below the leve
 (about 2.7 √μe for pure shot noise: 3.6 % for a 6000 e⁻ well, 1.2 % for 70 000 e⁻), because the
 temporal variance starts to fall once the brightest fluctuations clip.  So the clip level itself is
 also reported: ``saturation_capacity_plateau_e`` = (μy − μy.dark)/K far beyond saturation.
+
+References
+----------
+European Machine Vision Association (2021). EMVA Standard 1288: Standard for Characterization of Image
+Sensors and Cameras, Release 4.0 Linear. https://www.emva.org/standards-technology/emva-1288/
+
+EMVA 1288 working group (n.d.). emva1288: the reference implementation of the EMVA 1288 standard.
+https://github.com/EMVA1288/emva1288
+
+Janesick, J. R. (2007). *Photon Transfer: DN → λ*. SPIE Press. https://doi.org/10.1117/3.725073
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from service.engine.errors import InputError
+from service.engine.spectra import HC_J_NM, Spectrum
+
+from .ccd import CCD
+from .spec import CharacterizationRequest
+
+__all__ = [
+    "EMVA_RELEASE",
+    "Bench",
+    "analyse_dark_current",
+    "analyse_sensitivity",
+    "analyse_spatial",
+    "built_with",
+    "default_roi",
+    "frames_per_channel",
+    "measure_channel",
+]
 
 EMVA_RELEASE = "EMVA 1288 Release 4.0 (linear camera model)"
 QUANTIZATION_VAR_DN2 = 1.0 / 12.0
@@ -60,13 +89,13 @@ class Bench:
 
     def __init__(
         self,
-        ccd,
+        ccd: CCD,
         channel: int,
         wavelength_nm: float,
         exposure_s: float,
         illumination_f_number: float,
         rng: np.random.Generator,
-    ):
+    ) -> None:
         self.ccd = ccd
         self.exposure_s = float(exposure_s)
         self.wavelength_nm = float(wavelength_nm)
@@ -102,15 +131,16 @@ class Bench:
         temporal = np.maximum(s2 - frames * avg * avg, 0.0) / (frames - 1)
         return float(avg.mean()), float(np.var(avg, ddof=1)), float(temporal.mean())
 
-    def irradiance_w_m2(self, mu_p):
+    def irradiance_w_m2(self, mu_p: npt.ArrayLike) -> np.ndarray:
         """E = μp·hc/(A·t·λ), W/m², of a flat field of μp photons per pixel."""
-        from service.engine.spectra import HC_J_NM
-
-        return np.asarray(mu_p) * (HC_J_NM / self.wavelength_nm) / (self.pixel_area_m2 * self.exposure_s)
+        e: np.ndarray = np.asarray(mu_p) * (HC_J_NM / self.wavelength_nm) / (self.pixel_area_m2 * self.exposure_s)
+        return e
 
 
 # ---------------------------------------------------------------- analysis (numbers in, figures out)
-def analyse_sensitivity(mu_p, mean_dn, var_dn2, dark_mean_dn: float, dark_var_dn2: float) -> dict:
+def analyse_sensitivity(
+    mu_p: npt.ArrayLike, mean_dn: np.ndarray, var_dn2: npt.ArrayLike, dark_mean_dn: float, dark_var_dn2: float
+) -> dict[str, Any]:
     """EMVA 1288 sensitivity figures from the photon-transfer series (arrays sorted by μp).
 
     Returns K (DN/e⁻), R (DN/photon), η, σd (e⁻), the saturation point, SNR_max, μp.min, DR and the
@@ -171,7 +201,9 @@ def analyse_sensitivity(mu_p, mean_dn, var_dn2, dark_mean_dn: float, dark_var_dn
     }
 
 
-def analyse_dark_current(exposure_s, mean_dn, var_dn2, K: float, max_mean_dn: float) -> dict:
+def analyse_dark_current(
+    exposure_s: npt.ArrayLike, mean_dn: npt.ArrayLike, var_dn2: npt.ArrayLike, K: float, max_mean_dn: float
+) -> dict[str, Any]:
     """Dark current (e⁻/s) from the slope of the dark mean (and variance) against exposure time.
 
     Points whose mean exceeds ``max_mean_dn`` (half the saturation level) are left out.
@@ -195,7 +227,9 @@ def analyse_dark_current(exposure_s, mean_dn, var_dn2, K: float, max_mean_dn: fl
     }
 
 
-def analyse_spatial(dark: tuple, bright: tuple, frames: int, K: float) -> dict:
+def analyse_spatial(
+    dark: tuple[float, float, float], bright: tuple[float, float, float], frames: int, K: float
+) -> dict[str, Any]:
     """DSNU1288 (e⁻) and PRNU1288 (%) from (mean, s²_measured, σ²_stack) of a dark and a 50 % stack."""
     s2_dark = dark[1] - dark[2] / frames
     s2_bright = bright[1] - bright[2] / frames
@@ -208,14 +242,16 @@ def analyse_spatial(dark: tuple, bright: tuple, frames: int, K: float) -> dict:
 
 
 # ---------------------------------------------------------------- the measurement of one channel
-def _default_wavelength(curve) -> float:
+def _default_wavelength(curve: Spectrum) -> float:
     """Middle of the wavelengths where η_c is maximal (nm)."""
     v = curve.values
     top = np.nonzero(v >= v.max() * (1 - 1e-12))[0]
     return float(0.5 * (curve.wavelengths_nm[top[0]] + curve.wavelengths_nm[top[-1]]))
 
 
-def measure_channel(ccd, channel: int, wavelength_nm: float, req, rng: np.random.Generator) -> dict:
+def measure_channel(
+    ccd: CCD, channel: int, wavelength_nm: float, req: CharacterizationRequest, rng: np.random.Generator
+) -> dict[str, Any]:
     """Simulate the EMVA 1288 series for one channel of ``ccd`` (already cut to the ROI) and analyse it."""
     name = ccd.class_names[channel]
     bench = Bench(ccd, channel, wavelength_nm, req.exposure_s, req.illumination_f_number, rng)
@@ -240,7 +276,7 @@ def measure_channel(ccd, channel: int, wavelength_nm: float, req, rng: np.random
 
     points: dict[float, tuple[float, float]] = {}
 
-    def measure(values):
+    def measure(values: Iterable[float]) -> None:
         for m in values:
             m = float(m)
             if m not in points:
@@ -314,7 +350,7 @@ def measure_channel(ccd, channel: int, wavelength_nm: float, req, rng: np.random
     }
 
 
-def built_with(ccd, channel: int, wavelength_nm: float, req) -> dict:
+def built_with(ccd: CCD, channel: int, wavelength_nm: float, req: CharacterizationRequest) -> dict[str, float]:
     """The figures the sensor was built with, in EMVA 1288 terms, for comparison with the measured ones.
 
     η: :meth:`CCD.emva_quantum_efficiency`; σd = √(σ_read² + μd(t)); the clip level min(well, ADC top) − μd
@@ -332,7 +368,7 @@ def built_with(ccd, channel: int, wavelength_nm: float, req) -> dict:
     }
 
 
-def default_roi(ccd) -> tuple[int, int]:
+def default_roi(ccd: CCD) -> tuple[int, int]:
     """Square ROI giving the rarest class ≥ 16384 pixels (at most 512 × 512), within the sensor."""
     cls = ccd.cfa_indices
     frac = min(np.count_nonzero(cls == c) for c in range(len(ccd.class_names))) / cls.size
@@ -342,7 +378,7 @@ def default_roi(ccd) -> tuple[int, int]:
     return min(side, ccd.rows), min(side, ccd.columns)
 
 
-def frames_per_channel(request) -> int:
+def frames_per_channel(request: CharacterizationRequest) -> int:
     """Upper bound on the frames simulated per channel (pre-scan, ramps, darks, stacks)."""
     n_dark = len(request.dark_exposures_s) if request.dark_exposures_s is not None else DARK_SERIES_POINTS
     return (

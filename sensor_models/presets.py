@@ -2,28 +2,59 @@
 
 Each preset is a plain dict of :class:`sensor_models.spec.CCDSensor` fields; a request
 ``{"preset": NAME, ...overrides}`` merges the preset under the overrides.  Values not found in a
-public source are marked *assumed* in ``assumptions`` (and in sensor_models/PRESETS.md); they are
+public source are marked *assumed* in ``assumptions`` (and in docs/presets.md); they are
 chosen to be typical and to keep the EMVA 1288 measurement conditions (dark signal above 0 DN, the
 ADC covering the well or stated otherwise).
 
 This module imports nothing from the specs (they import it).
+
+References
+----------
+Buil, C. (n.d.). Parameters of CCD and CMOS cameras. http://www.astrosurf.com/buil/cameras/index.html
+(KAF-3200ME measured in a QSI 532 camera).
+
+Berry, R. (n.d.). Properties of the KAF-3200ME image sensor.
+http://wvi.com/~rberry/astronomy/qsitesting/kaf3200me.htm
+
+Droege, T. (1996). TASS Technical Note 18. http://www.tass-survey.org/tass/technotes/tn0018.html (the
+KAF-0400's dark current doubling every 5 °C).
+
+Farrell, J. E., Catrysse, P. B. & Wandell, B. A. (2012). Digital camera simulation. *Applied Optics*,
+51(4), A80–A90. https://doi.org/10.1364/AO.51.000A80 (ISETCam; ``sensor/models/sensorIMX363.m`` of
+https://github.com/ISET/isetcam).
+
+Herb, F. (2016). Sony Exmor Sensoren: Datenblattrekonstruktion IMX157. fhotolab.fherb.de (quoting the
+IMX174's EMVA 1288 data).
+
+Point Grey Research (n.d.). Sony Pregius global shutter CMOS imaging performance (white paper; IMX174
+EMVA 1288 results).
+
+European Machine Vision Association (2021). EMVA Standard 1288: Standard for Characterization of Image
+Sensors and Cameras, Release 4.0 Linear. https://www.emva.org/standards-technology/emva-1288/
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, Literal, get_args
+
+__all__ = ["IMX174", "IMX363", "KAF3200ME", "PRESETS", "PRESET_NAMES", "Preset", "PresetName"]
+
+#: The preset names (a Literal, so that the request spec's ``preset`` field is typed); every preset below
+#: uses one and :data:`PRESETS` holds each exactly once (checked at import).
+PresetName = Literal["kaf3200me", "imx363", "imx174"]
 
 
 @dataclass(frozen=True)
 class Preset:
     """A named sensor: its parameters (CCDSensor fields), what it stands for, and where values come from."""
 
-    name: str
+    name: PresetName
     category: str
     description: str
     sources: tuple[str, ...]
     assumptions: tuple[str, ...]
-    parameters: dict = field(default_factory=dict)
+    parameters: dict[str, Any] = field(default_factory=dict)
 
 
 KAF3200ME = Preset(
@@ -36,12 +67,14 @@ KAF3200ME = Preset(
         "Cooled to −10 °C. Non-anti-blooming: saturated stars bloom along columns."
     ),
     sources=(
-        "C. Buil, KAF-3200ME measurements (gain, read noise, dark current, QE at 656 nm, full well), as "
-        "collected in /work/shared/reference/physics.md",
+        "C. Buil, 'Parameters of CCD and CMOS cameras' (www.astrosurf.com/buil/cameras/index.html), "
+        "KAF-3200ME in a QSI 532 camera: gain 1.413 e⁻/ADU, read noise 12.6 e⁻, dark signal 0.080 e⁻/s/pixel "
+        "at 0 °C, QE 79 % at 656.3 nm, apparent charge capacity 70 000 e⁻, 16-bit coding",
         "R. Berry, 'Properties of the KAF-3200ME Image Sensor' (wvi.com/~rberry/astronomy/qsitesting/"
         "kaf3200me.htm), citing Kodak's KAF-3200E/ME performance specification: QE ~60 % at 400 nm, ~80 % at "
         "600 nm, ~60 % at 760 nm; 2184 × 1472 pixels of 6.8 µm",
-        "Dark-current doubling 5 K: the Kodak KAF-0400 figure in physics.md (same Kodak full-frame family)",
+        "Dark-current doubling 5 K: the 'double every 5 C rule' of the Kodak KAF-0400 (same Kodak full-frame "
+        "family), T. Droege, TASS Technical Note 18 (1996), www.tass-survey.org/tass/technotes/tn0018.html",
     ),
     assumptions=(
         "temperature −10 °C (a typical thermo-electric set point)",
@@ -87,8 +120,9 @@ IMX363 = Preset(
     ),
     sources=(
         "ISETCam sensor/models/sensorIMX363.m (ISET/isetcam on GitHub): size, pixel size, well capacity, read "
-        "noise, PRNU 0.7 %, DSNU 0, dark voltage 0, 10 bit, black level 64, white level 1023, bayer-rggb; "
-        "summarised in /work/shared/reference/peers.md",
+        "noise, PRNU 0.7 %, DSNU 0, dark voltage 0, 10 bit, black level 64, white level 1023, bayer-rggb "
+        "(ISETCam: Farrell, Catrysse & Wandell 2012, 'Digital camera simulation', Applied Optics 51(4), A80–A90, "
+        "doi:10.1364/AO.51.000A80)",
         "colour-science 0.4.7 colour.MSDS_CAMERA_SENSITIVITIES['Nikon 5100 (NPL)'] (relative spectral "
         "sensitivities, 380–780 nm)",
     ),
@@ -170,3 +204,5 @@ IMX174 = Preset(
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (KAF3200ME, IMX363, IMX174)}
 PRESET_NAMES: tuple[str, ...] = tuple(PRESETS)
+if set(PRESET_NAMES) != set(get_args(PresetName)) or len(PRESET_NAMES) != len(get_args(PresetName)):
+    raise RuntimeError("PresetName must list every preset exactly once")

@@ -3,7 +3,7 @@
 Positions are metres on the retina (origin at the fovea's centre, x right = temporal
 visual field to the right as the subject sees it, y up), cones are L, M or S, each with
 a Gaussian or disk aperture whose diameter is 0.7 × the local cone spacing (the inner
-segment aperture ISETBio assumes; ../shared/reference/physics.md).
+segment aperture ISETBio assumes: Cottaris et al. 2019).
 
 Density: the mean of Curcio et al. 1990's four meridians (J Comp Neurol 292:497, the
 public PRtopo data), peak 197,000 cones/mm², interpolated log-linearly in eccentricity.
@@ -17,17 +17,82 @@ hexagonal spacing s(r) = sqrt(2/(√3 D)) to restore local hexagonal order, then
 by a fraction of s(r) that grows from ``jitter_fovea`` to ``jitter_periphery`` with
 eccentricity and relaxed once more (positional disorder that keeps a minimum distance,
 so the periphery becomes Poisson-disk-like: Yellott 1983).
+
+Cone sensitivities are the Stockman & Sharpe (2000) fundamentals (or their components), the eye's
+blur Westheimer's (1986) point spread, fixational drift a random walk with the diffusion constant of
+Kuang et al. (2012).
+
+References
+----------
+Curcio, C. A., Sloan, K. R., Kalina, R. E. & Hendrickson, A. E. (1990). Human photoreceptor topography.
+*Journal of Comparative Neurology*, 292(4), 497–523. https://doi.org/10.1002/cne.902920402
+
+Watson, A. B. (2014). A formula for human retinal ganglion cell receptive field density as a function of
+visual field location. *Journal of Vision*, 14(7):15, 1–17. https://doi.org/10.1167/14.7.15
+
+Yellott, J. I. (1983). Spectral consequences of photoreceptor sampling in the rhesus retina. *Science*,
+221(4608), 382–385. https://doi.org/10.1126/science.6867716
+
+Stockman, A. & Sharpe, L. T. (2000). The spectral sensitivities of the middle- and long-wavelength-
+sensitive cones derived from measurements in observers of known genotype. *Vision Research*, 40(13),
+1711–1737. https://doi.org/10.1016/S0042-6989(00)00021-3
+
+Westheimer, G. (1986). The eye as an optical instrument. In K. R. Boff, L. Kaufman & J. P. Thomas (Eds.),
+*Handbook of Perception and Human Performance*, Vol. 1, ch. 4. Wiley.
+
+Kuang, X., Poletti, M., Victor, J. D. & Rucci, M. (2012). Temporal encoding of spatial information
+during active visual fixation. *Current Biology*, 22(6), 510–514. https://doi.org/10.1016/j.cub.2012.01.050
+
+Cottaris, N. P., Jiang, H., Ding, X., Wandell, B. A. & Brainard, D. H. (2019). A computational-observer
+model of spatial contrast sensitivity: effects of wave-front-based optics, cone-mosaic structure, and
+inference engine. *Journal of Vision*, 19(4):8, 1–27. https://doi.org/10.1167/19.4.8 (ISETBio).
+
+Dartnall, H. J. A. (1972). Photosensitivity. In H. J. A. Dartnall (Ed.), *Photochemistry of Vision*,
+Handbook of Sensory Physiology VII/1, 122–145. Springer.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial import cKDTree
 
+from service.engine.analysis import Spectrum as PowerSpectrum
+from service.engine.analysis import power_spectrum
+from service.engine.limits import Limits
+from service.engine.photosites import DiskAperture, GaussianAperture, PointPhotosites
+from service.engine.protocols import Aperture, Scene
 from service.engine.scenes import SceneWrapper
+from service.engine.spectra import Spectrum, cmfs
+
+__all__ = [
+    "CURCIO_DENSITY_MM2",
+    "CURCIO_ECC_MM",
+    "ECC_BANDS_DEG",
+    "ISOMERIZATION_EFFICIENCY",
+    "MAX_ECC_DEG",
+    "MIN_FIELD_DEG",
+    "PEAK_OPTICAL_DENSITY",
+    "ConeMosaic",
+    "EyeMovementScene",
+    "EyePath",
+    "PigmentComponents",
+    "Retina",
+    "WestheimerPSF",
+    "cone_density_mm2",
+    "cone_quantal_efficiencies",
+    "deg_to_mm",
+    "expected_cone_count",
+    "generate_mosaic",
+    "hex_spacing_mm",
+    "mm_to_deg",
+    "mosaic_power_spectrum",
+]
 
 # Curcio et al. 1990, mean of the nasal, temporal, superior and inferior meridians (cones/mm²)
 CURCIO_ECC_MM = np.array(
@@ -96,13 +161,14 @@ MAX_ECC_DEG = 40.0
 MIN_FIELD_DEG = 0.02  # ≈ 5 µm on the retina: about two foveal cone spacings
 
 
-def deg_to_mm(d):
+def deg_to_mm(d: npt.ArrayLike) -> np.ndarray:
     """Retinal eccentricity (mm) of a visual eccentricity d (degrees); Watson 2014 Eq. A5."""
-    d = np.asarray(d, dtype=np.float64)
-    return 0.268 * d + 3.427e-4 * d**2 - 8.3309e-6 * d**3
+    dd = np.asarray(d, dtype=np.float64)
+    mm: np.ndarray = 0.268 * dd + 3.427e-4 * dd**2 - 8.3309e-6 * dd**3
+    return mm
 
 
-def mm_to_deg(r_mm):
+def mm_to_deg(r_mm: npt.ArrayLike) -> np.ndarray:
     """Inverse of :func:`deg_to_mm` (Newton iterations; monotone on 0–40°)."""
     r = np.asarray(r_mm, dtype=np.float64)
     d = r / 0.268
@@ -113,13 +179,14 @@ def mm_to_deg(r_mm):
     return d
 
 
-def cone_density_mm2(ecc_mm):
+def cone_density_mm2(ecc_mm: npt.ArrayLike) -> np.ndarray:
     """Cone density (cones/mm²) at retinal eccentricity ``ecc_mm`` (Curcio et al. 1990, log-linear)."""
     r = np.clip(np.abs(np.asarray(ecc_mm, dtype=np.float64)), 0.0, CURCIO_ECC_MM[-1])
-    return np.exp(np.interp(r, CURCIO_ECC_MM, np.log(CURCIO_DENSITY_MM2)))
+    result: np.ndarray = np.exp(np.interp(r, CURCIO_ECC_MM, np.log(CURCIO_DENSITY_MM2)))
+    return result
 
 
-def hex_spacing_mm(density_mm2):
+def hex_spacing_mm(density_mm2: npt.ArrayLike) -> np.ndarray:
     """Centre-to-centre spacing (mm) of a hexagonal lattice of the given density: sqrt(2/(√3 D))."""
     return np.sqrt(2.0 / (math.sqrt(3.0) * np.asarray(density_mm2, dtype=np.float64)))
 
@@ -127,16 +194,20 @@ def hex_spacing_mm(density_mm2):
 class _RadialCount:
     """N(r) = ∫₀ʳ D(s) 2πs ds (cones within radius r, mm) on a fine table, and its inverse."""
 
-    def __init__(self, r_max_mm: float):
+    def __init__(self, r_max_mm: float) -> None:
         self.r = np.linspace(0.0, r_max_mm, 40001)
         integrand = cone_density_mm2(self.r) * 2 * math.pi * self.r
         self.n = np.concatenate([[0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(self.r))])
 
-    def count(self, r):
-        return np.interp(r, self.r, self.n)
+    def count(self, r: float) -> float:
+        """Cones within radius r (mm)."""
+        n: float = np.interp(r, self.r, self.n)
+        return n
 
-    def radius(self, n):
-        return np.interp(n, self.n, self.r)
+    def radius(self, n: np.ndarray) -> np.ndarray:
+        """Radius (mm) within which n cones lie."""
+        rad: np.ndarray = np.interp(n, self.n, self.r)
+        return rad
 
 
 @dataclass
@@ -160,19 +231,22 @@ class ConeMosaic:
     types: np.ndarray
     aperture_diameter_m: np.ndarray
     spacing_m: np.ndarray
-    params: dict = field(default_factory=dict)
+    params: dict[str, Any] = field(default_factory=dict)
 
     TYPE_NAMES = ("L", "M", "S")
 
     @property
     def count(self) -> int:
+        """Number of cones."""
         return int(self.x_m.size)
 
-    def eccentricity_mm(self):
-        return np.hypot(self.x_m, self.y_m) * 1e3
+    def eccentricity_mm(self) -> np.ndarray:
+        """Distance of each cone from the foveal centre, mm."""
+        ecc: np.ndarray = np.hypot(self.x_m, self.y_m) * 1e3
+        return ecc
 
 
-def expected_cone_count(center_ecc_deg, field_deg) -> float:
+def expected_cone_count(center_ecc_deg: Sequence[float], field_deg: Sequence[float]) -> float:
     """Cones in a field (for limits, before generation): density integrated over the field (mm²)."""
     (cx, cy), (w, h) = center_ecc_deg, field_deg
     xs = np.linspace(cx - w / 2, cx + w / 2, 41)
@@ -186,8 +260,8 @@ def expected_cone_count(center_ecc_deg, field_deg) -> float:
 
 
 def generate_mosaic(
-    center_ecc_deg=(0.0, 0.0),
-    field_deg=(1.0, 1.0),
+    center_ecc_deg: Sequence[float] = (0.0, 0.0),
+    field_deg: Sequence[float] = (1.0, 1.0),
     *,
     seed: int = 0,
     jitter_fovea: float = 0.03,
@@ -265,14 +339,15 @@ def generate_mosaic(
     x, y = px * f, py * f  # mm
 
     # crop to the field with a margin, relax, jitter, relax, crop exactly
-    def in_field(x, y, margin_mm):
+    def in_field(x: np.ndarray, y: np.ndarray, margin_mm: float) -> np.ndarray:
         dd = mm_to_deg(np.hypot(x, y))
         rr = np.hypot(x, y)
         with np.errstate(invalid="ignore", divide="ignore"):
             k = np.where(rr > 0, dd / rr, 1 / 0.268)
         xd, yd = x * k, y * k
         md = margin_mm / 0.268
-        return (xd >= x0d - md) & (xd <= x1d + md) & (yd >= y0d - md) & (yd <= y1d + md)
+        result: np.ndarray = (xd >= x0d - md) & (xd <= x1d + md) & (yd >= y0d - md) & (yd <= y1d + md)
+        return result
 
     sel = in_field(x, y, 4 * s0 * 3)
     x, y = x[sel], y[sel]
@@ -311,7 +386,7 @@ def generate_mosaic(
     )
 
 
-def _relax(x, y, iterations: int, stiffness: float = 0.3):
+def _relax(x: np.ndarray, y: np.ndarray, iterations: int, stiffness: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
     """Nearest-neighbour spring relaxation toward the local hexagonal spacing (6 neighbours)."""
     for _ in range(iterations):
         pts = np.column_stack([x, y])
@@ -328,7 +403,15 @@ def _relax(x, y, iterations: int, stiffness: float = 0.3):
     return x, y
 
 
-def _assign_types(x, y, s_local, rng, lm_ratio, s_fraction, s_free_radius_mm):
+def _assign_types(
+    x: np.ndarray,
+    y: np.ndarray,
+    s_local: np.ndarray,
+    rng: np.random.Generator,
+    lm_ratio: float,
+    s_fraction: float,
+    s_free_radius_mm: float,
+) -> np.ndarray:
     """L/M/S assignment: S cones at least 0.6 × the S sub-lattice spacing apart, none in the S-free zone."""
     n = x.size
     types = np.where(rng.random(n) < lm_ratio / (1.0 + lm_ratio), 0, 1).astype(np.int8)
@@ -343,8 +426,8 @@ def _assign_types(x, y, s_local, rng, lm_ratio, s_fraction, s_free_radius_mm):
     min_d = 0.6 * s_local / math.sqrt(max(s_fraction, 1e-6))  # 0.6 × the spacing of a hexagonal S sub-lattice
     order = rng.permutation(eligible)
     cell = float(np.max(min_d[eligible]))
-    grid: dict = {}
-    chosen = []
+    grid: dict[tuple[int, int], list[int]] = {}
+    chosen: list[int] = []
     for i in order:
         if len(chosen) >= target:
             break
@@ -375,13 +458,11 @@ PEAK_OPTICAL_DENSITY = (0.5, 0.5, 0.4)  # L, M, S photopigment (Stockman & Sharp
 ECC_BANDS_DEG = (0.0, 1.0, 3.0, 6.0)
 
 
-def _fundamentals(name):
-    from service.engine.spectra import cmfs
-
+def _fundamentals(name: str) -> list[Spectrum]:
     return cmfs(name)
 
 
-def cone_quantal_efficiencies(blend: float = 0.0):
+def cone_quantal_efficiencies(blend: float = 0.0) -> list[Spectrum]:
     """η_c(λ) for L, M, S at the cornea: isomerizations per incident photon (service.engine.spectra.Spectrum).
 
     Stockman & Sharpe (2000) cone fundamentals (colour-science; energy units, lens and macular
@@ -389,8 +470,6 @@ def cone_quantal_efficiencies(blend: float = 0.0):
     0.667 × (1 − 10^(−OD)).  ``blend`` ∈ [0, 1] mixes log-linearly from the 2° (0) to the 10° (1)
     fundamentals, which stands for the fall of macular and photopigment density with eccentricity.
     """
-    from service.engine.spectra import Spectrum
-
     two = _fundamentals("Stockman & Sharpe 2 Degree Cone Fundamentals")
     ten = _fundamentals("Stockman & Sharpe 10 Degree Cone Fundamentals") if blend > 0 else two
     out = []
@@ -422,15 +501,14 @@ class PigmentComponents:
     macular fall-off (deg; macular pigment is concentrated in the central few degrees).
     """
 
-    absorbance: tuple  # three Spectrum (L, M, S), peak-normalised absorbance
-    lens_density: object  # Spectrum
-    macular_density: object  # Spectrum (at the foveal centre)
-    optical_density: tuple = PEAK_OPTICAL_DENSITY
+    absorbance: tuple[Spectrum, ...]  # three Spectrum (L, M, S), peak-normalised absorbance
+    lens_density: Spectrum
+    macular_density: Spectrum  # at the foveal centre
+    optical_density: tuple[float, ...] = PEAK_OPTICAL_DENSITY
     macular_falloff_deg: float = 1.5
 
-    def curves(self, ecc_deg: float):
-        from service.engine.spectra import Spectrum
-
+    def curves(self, ecc_deg: float) -> list[Spectrum]:
+        """η_c(λ) of L, M, S at eccentricity ``ecc_deg`` (deg), isomerizations per incident photon."""
         out = []
         mac_scale = math.exp(-ecc_deg / self.macular_falloff_deg) if self.macular_falloff_deg > 0 else 0.0
         for c in range(3):
@@ -466,7 +544,7 @@ class WestheimerPSF:
     name = "westheimer"
     description = "Westheimer (1986) foveal PSF, wavelength independent (tabulated to 30 arcmin)"
 
-    def __init__(self, mm_per_deg: float = 0.268):
+    def __init__(self, mm_per_deg: float = 0.268) -> None:
         r = np.linspace(0.0, 30.0, 30001)
         psf = 0.952 * np.exp(-2.59 * r**1.36) + 0.048 * np.exp(-2.43 * r**1.74)
         pdf = 2 * math.pi * r * psf
@@ -475,7 +553,14 @@ class WestheimerPSF:
         self.cdf = cdf / cdf[-1]
         self.m_per_arcmin = mm_per_deg / 60.0 * 1e-3
 
-    def offsets(self, u1, u2, wavelength_nm=None, f_number=None):
+    def offsets(
+        self,
+        u1: np.ndarray,
+        u2: np.ndarray,
+        wavelength_nm: np.ndarray | None = None,
+        f_number: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(dx, dy) metres on the retina for canonical u1, u2 (λ and f-number are ignored)."""
         r = np.interp(u1, self.cdf, self.r_arcmin) * self.m_per_arcmin
         phi = 2 * math.pi * u2
         return r * np.cos(phi), r * np.sin(phi)
@@ -496,7 +581,16 @@ class EyePath:
     y_arcmin: np.ndarray
 
     @classmethod
-    def generate(cls, duration_s: float, diffusion_arcmin2_s: float, seed: int, step_s: float = 1e-3, microsaccades=()):
+    def generate(
+        cls,
+        duration_s: float,
+        diffusion_arcmin2_s: float,
+        seed: int,
+        step_s: float = 1e-3,
+        microsaccades: Sequence[Mapping[str, float]] = (),
+    ) -> EyePath:
+        """A path over [0, ``duration_s``] s: drift of diffusion constant D (arcmin²/s) sampled every ``step_s`` s,
+        plus ``microsaccades`` (dicts of time_s, amplitude_arcmin, direction_deg)."""
         n = max(2, int(math.ceil(duration_s / step_s)) + 1)
         t = np.linspace(0.0, duration_s, n)
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xE7E]))
@@ -511,7 +605,8 @@ class EyePath:
             y = y + after * ms["amplitude_arcmin"] * math.sin(a)
         return cls(t, x, y)
 
-    def at(self, t):
+    def at(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Gaze position (x, y) in arcmin at times t (s), linearly interpolated."""
         return np.interp(t, self.times_s, self.x_arcmin), np.interp(t, self.times_s, self.y_arcmin)
 
 
@@ -523,15 +618,22 @@ class EyeMovementScene(SceneWrapper):
     scene-plane shift of d·tan θ, applied as L(x + d tan θx(t), y + d tan θy(t)).
     """
 
-    base: object
+    base: Scene
     path: EyePath
     scene_distance_m: float
 
     @property
-    def varies_in(self):
+    def varies_in(self) -> frozenset[str]:
         return self.base.varies_in | frozenset({"time"})
 
-    def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
+    def radiance(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t: np.ndarray | float | None = None,
+        wavelength_nm: np.ndarray | None = None,
+        direction: np.ndarray | None = None,
+    ) -> np.ndarray:
         if t is None:
             t = 0.0
         ax, ay = self.path.at(t)
@@ -540,7 +642,7 @@ class EyeMovementScene(SceneWrapper):
         sy = k * np.tan(np.radians(ay / 60.0))
         return self.base.radiance(x + sx, y + sy, t, wavelength_nm, direction)
 
-    def max_frequency_cycles_per_m(self, half_extent_m):
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         return None
 
 
@@ -570,14 +672,13 @@ class Retina:
     classes_by_eccentricity: bool = True
     components: PigmentComponents | None = None
 
-    def photosites(self):
-        from service.engine.photosites import DiskAperture, GaussianAperture, PointPhotosites
-
+    def photosites(self) -> PointPhotosites:
+        """The cones as point photosites with their apertures and spectral classes."""
         d = self.mosaic.aperture_diameter_m
-        ap = GaussianAperture(0.204 * d) if self.aperture == "gaussian" else DiskAperture(d)
+        ap: Aperture = GaussianAperture(0.204 * d) if self.aperture == "gaussian" else DiskAperture(d)
         return PointPhotosites(self.mosaic.x_m, self.mosaic.y_m, ap, self.spectral_classes())
 
-    def spectral_classes(self):
+    def spectral_classes(self) -> np.ndarray:
         """Class = cone type × number of eccentricity bands + band (η blends 2° → 10° fundamentals)."""
         if not self.classes_by_eccentricity:
             return self.mosaic.types.astype(np.int32)
@@ -586,7 +687,8 @@ class Retina:
         band = np.clip(band, 0, len(ECC_BANDS_DEG) - 1)
         return (self.mosaic.types.astype(np.int32) * len(ECC_BANDS_DEG) + band).astype(np.int32)
 
-    def quantum_efficiency_curves(self):
+    def quantum_efficiency_curves(self) -> list[Spectrum]:
+        """η_c(λ) of every spectral class, in class order (type × bands + band)."""
         nb = len(ECC_BANDS_DEG) if self.classes_by_eccentricity else 1
         per_band = []
         for band in range(nb):
@@ -596,21 +698,30 @@ class Retina:
                 per_band.append(cone_quantal_efficiencies(_band_blend(band) if nb > 1 else 0.0))
         return [per_band[band][c] for c in range(3) for band in range(nb)]
 
-    def aperture_area_m2(self):
+    def aperture_area_m2(self) -> np.ndarray:
         """∫P dA per cone (m²): 2πσ² for the Gaussian, π d²/4 for the disk."""
         return self.photosites().aperture.area_at(np.arange(self.mosaic.count))
 
 
 # ---------------------------------------------------------------- the mosaic as a sampling pattern
-def mosaic_power_spectrum(mosaic: ConeMosaic, f_max: int | None = None, limits=None):
+def mosaic_power_spectrum(
+    mosaic: ConeMosaic, f_max: int | None = None, limits: Limits | None = None
+) -> tuple[PowerSpectrum, float]:
     """Periodogram of the cone positions (service.engine.analysis.power_spectrum), the mosaic mapped into the unit
     square by its larger extent; frequencies are returned in cycles per unit and, with ``cycles_per_mm``,
     per retinal mm.  A disordered (Yellott) mosaic shows a ring at its mean spacing and no lattice spikes."""
-    from service.engine.analysis import power_spectrum
-
     x, y = mosaic.x_m * 1e3, mosaic.y_m * 1e3
     x0, y0 = x.min(), y.min()
     span = max(x.max() - x0, y.max() - y0) * (1 + 1e-9)
     pts = np.column_stack([(x - x0) / span, (y - y0) / span])
     spec = power_spectrum(pts, f_max, limits=limits)
     return spec, span
+
+
+if TYPE_CHECKING:  # static conformance with the engine's protocols (checked by mypy)
+    from service.engine.protocols import PSF, Photosites
+
+    def _conformance(psf: WestheimerPSF, scene: EyeMovementScene, retina: Retina) -> None:
+        _psf: PSF = psf
+        _scene: Scene = scene
+        _photosites: Photosites = retina.photosites()

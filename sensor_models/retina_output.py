@@ -1,15 +1,33 @@
-"""Outputs of a cone-mosaic capture: the cone table (JSON/EXR) and a picture of the mosaic (PNG)."""
+"""Outputs of a cone-mosaic capture: the cone table (JSON/EXR) and a picture of the mosaic (PNG).
+
+The picture colours each cone's aperture by type (L, M, S) and assigns every pixel to its nearest cone
+with a k-d tree (Bentley 1975; ``scipy.spatial.cKDTree``).  The arrays are returned; encoding them as
+JSON, OpenEXR or PNG is the application layer's work.
+
+References
+----------
+Bentley, J. L. (1975). Multidimensional binary search trees used for associative searching.
+*Communications of the ACM*, 18(9), 509–517. https://doi.org/10.1145/361002.361007
+
+Curcio, C. A., Sloan, K. R., Kalina, R. E. & Hendrickson, A. E. (1990). Human photoreceptor topography.
+*Journal of Comparative Neurology*, 292(4), 497–523. https://doi.org/10.1002/cne.902920402
+"""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial import cKDTree
+
+__all__ = ["TYPE_NAMES", "TYPE_RGB", "cone_channels", "cone_table", "mosaic_picture"]
 
 TYPE_NAMES = ("L", "M", "S")
 TYPE_RGB = np.array([[1.0, 0.25, 0.2], [0.2, 0.85, 0.25], [0.25, 0.35, 1.0]])
 
 
-def cone_table(cones: dict, excitation: np.ndarray, std_error: np.ndarray) -> dict:
+def cone_table(cones: dict[str, Any], excitation: np.ndarray, std_error: np.ndarray) -> dict[str, list[Any]]:
     """JSON-ready table: x_m, y_m (metres on the retina), type (L/M/S), aperture_diameter_m, excitation, std_error."""
     se = np.asarray(std_error, dtype=np.float64)
     return {
@@ -22,9 +40,12 @@ def cone_table(cones: dict, excitation: np.ndarray, std_error: np.ndarray) -> di
     }
 
 
-def cone_channels(cones: dict, excitation: np.ndarray, std_error: np.ndarray) -> dict:
+def cone_channels(cones: dict[str, Any], excitation: np.ndarray, std_error: np.ndarray) -> dict[str, np.ndarray]:
     """EXR channels of a 1 × N image, one column per cone (float32; type 0 = L, 1 = M, 2 = S)."""
-    row = lambda a: np.asarray(a, dtype=np.float32).reshape(1, -1)  # noqa: E731
+
+    def row(a: npt.ArrayLike) -> np.ndarray:
+        return np.asarray(a, dtype=np.float32).reshape(1, -1)
+
     return {
         "x_m": row(cones["x_m"]),
         "y_m": row(cones["y_m"]),
@@ -35,7 +56,7 @@ def cone_channels(cones: dict, excitation: np.ndarray, std_error: np.ndarray) ->
     }
 
 
-def mosaic_picture(cones: dict, excitation: np.ndarray, size_px: int = 512) -> np.ndarray:
+def mosaic_picture(cones: dict[str, Any], excitation: np.ndarray, size_px: int = 512) -> np.ndarray:
     """Linear RGB (H, W, 3) in [0, 1]: each cone's aperture disk coloured by type, shaded by excitation / max.
 
     Pixels are assigned to their nearest cone (k-d tree) and lit if inside its aperture radius; the
@@ -60,4 +81,5 @@ def mosaic_picture(cones: dict, excitation: np.ndarray, size_px: int = 512) -> n
     shade = np.clip(0.15 + 0.85 * ex / top, 0.0, 1.0)
     inside = dist <= 0.5 * d[idx]
     rgb = TYPE_RGB[np.asarray(cones["type"])[idx]] * shade[idx, None] * inside[:, None]
-    return rgb.reshape(h, w, 3)
+    result: np.ndarray = rgb.reshape(h, w, 3)
+    return result

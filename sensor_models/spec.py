@@ -3,20 +3,49 @@
 ``sensor: {"preset": NAME, ...overrides}`` merges the preset's parameters (sensor_models/presets.py)
 under the overrides and sets ``kind`` to "ccd"; an unknown preset is refused naming ``sensor.preset``.
 Nested objects (``electronics``, ``microlens``) merge key by key; everything else is replaced.
+
+The defaults of the CCD's parameters are those of the :class:`sensor_models.ccd.CCD` dataclass (read
+with :func:`sensor_models.ccd.ccd_default`), and the electronics switches those of
+:class:`sensor_models.ccd.Electronics`: one source for both.  Parameters and units follow the EMVA 1288
+linear camera model.
+
+References
+----------
+European Machine Vision Association (2021). EMVA Standard 1288: Standard for Characterization of Image
+Sensors and Cameras, Release 4.0 Linear. https://www.emva.org/standards-technology/emva-1288/
+
+Mansencal, T., Mauderer, M., Parsons, M. et al. (2024). Colour 0.4.7. Zenodo.
+https://doi.org/10.5281/zenodo.17837391 (``colour.MSDS_CAMERA_SENSITIVITIES``).
 """
 
 from __future__ import annotations
 
 import copy
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, Self, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationInfo, field_validator, model_validator
 
-from .presets import PRESET_NAMES, PRESETS
+from .ccd import ccd_default, cfa_pattern, electronics_default
+from .presets import PRESETS, PresetName
+
+__all__ = [
+    "CFA_NAMES",
+    "MAX_CFA_PERIOD",
+    "QE_PRESETS",
+    "QE_PRESET_CLASSES",
+    "CCDSensor",
+    "CharacterizationRequest",
+    "ElectronicsSpec",
+    "MicrolensSpec",
+    "QECurve",
+    "QEPresetName",
+    "Spec",
+]
 
 #: colour.MSDS_CAMERA_SENSITIVITIES keys of colour-science 0.4.7 (kept literal so importing the specs
 #: does not import colour-science; tests/test_ccd.py checks them against the library).
-QE_PRESETS = ("Nikon 5100 (NPL)", "Sigma SDMerill (NPL)")
+QEPresetName = Literal["Nikon 5100 (NPL)", "Sigma SDMerill (NPL)"]
+QE_PRESETS: tuple[str, ...] = get_args(QEPresetName)
 QE_PRESET_CLASSES = ("R", "G", "B")
 CFA_NAMES = ("mono", "RGGB", "BGGR", "GRBG", "GBRG")
 MAX_CFA_PERIOD = 16
@@ -37,14 +66,19 @@ PeakQE = Annotated[float, Field(gt=0.0, le=1.0)]
 class ElectronicsSpec(Spec):
     """Switches for each stage of the photon-to-DN chain (all on: full noisy DN)."""
 
-    shot_noise: bool = Field(True, description="Poisson photon and dark shot noise")
-    dark_current: bool = Field(True, description="dark charge (with its shot noise)")
-    prnu: bool = Field(True, description="photo-response non-uniformity (fixed gain pattern)")
-    dsnu: bool = Field(True, description="dark-signal non-uniformity (fixed offset pattern)")
-    full_well: bool = Field(True, description="clip charge at the well capacity")
-    blooming: bool = Field(True, description="spill excess charge along the column (sensors with blooming: true)")
-    read_noise: bool = Field(True, description="Gaussian read noise")
-    quantization: bool = Field(True, description="round to integer DN and clip to [0, 2^bits − 1]")
+    shot_noise: bool = Field(electronics_default("shot_noise"), description="Poisson photon and dark shot noise")
+    dark_current: bool = Field(electronics_default("dark_current"), description="dark charge (with its shot noise)")
+    prnu: bool = Field(electronics_default("prnu"), description="photo-response non-uniformity (fixed gain pattern)")
+    dsnu: bool = Field(electronics_default("dsnu"), description="dark-signal non-uniformity (fixed offset pattern)")
+    full_well: bool = Field(electronics_default("full_well"), description="clip charge at the well capacity")
+    blooming: bool = Field(
+        electronics_default("blooming"),
+        description="spill excess charge along the column (sensors with blooming: true)",
+    )
+    read_noise: bool = Field(electronics_default("read_noise"), description="Gaussian read noise")
+    quantization: bool = Field(
+        electronics_default("quantization"), description="round to integer DN and clip to [0, 2^bits − 1]"
+    )
 
 
 class QECurve(Spec):
@@ -55,7 +89,7 @@ class QECurve(Spec):
 
     @field_validator("wavelengths_nm")
     @classmethod
-    def _increasing(cls, w):
+    def _increasing(cls, w: list[float]) -> list[float]:
         if any(b <= a for a, b in zip(w, w[1:])):
             raise ValueError("wavelengths_nm must be strictly increasing")
         if w[0] < 100.0 or w[-1] > 3000.0:
@@ -63,7 +97,7 @@ class QECurve(Spec):
         return w
 
     @model_validator(mode="after")
-    def _lengths(self):
+    def _lengths(self) -> Self:
         if len(self.values) != len(self.wavelengths_nm):
             raise ValueError("values and wavelengths_nm must have the same length")
         return self
@@ -85,13 +119,13 @@ class MicrolensSpec(Spec):
     )
 
     @model_validator(mode="after")
-    def _one_limit(self):
+    def _one_limit(self) -> Self:
         if self.acceptance_half_angle_deg is not None and self.acceptance_f_number is not None:
             raise ValueError("give acceptance_half_angle_deg or acceptance_f_number, not both")
         return self
 
 
-def _merge_preset(data):
+def _merge_preset(data: Any) -> Any:
     """mode="before": the preset's parameters under the request's overrides (nested objects key by key)."""
     if not isinstance(data, dict) or data.get("preset") is None:
         return data
@@ -113,26 +147,31 @@ class CCDSensor(Spec):
     """A CCD: rows × columns of square box photosites behind a colour filter array, and the EMVA 1288 chain."""
 
     kind: Literal["ccd"]
-    preset: Literal[PRESET_NAMES] | None = Field(
+    preset: PresetName | None = Field(
         None, description="start from a documented preset (GET /v1/sensors); the other fields override it"
     )
     rows: int = Field(48, ge=1, le=65536, description="photosite rows")
     columns: int = Field(48, ge=1, le=65536, description="photosite columns")
     pitch_m: float = Field(5e-6, gt=0.0, le=1e-2, description="photosite pitch, metres")
-    fill_factor: float = Field(1.0, gt=0.0, le=1.0, description="light-sensitive fraction of the pixel area, (0, 1]")
+    fill_factor: float = Field(
+        ccd_default("fill_factor"), gt=0.0, le=1.0, description="light-sensitive fraction of the pixel area, (0, 1]"
+    )
     microlens: MicrolensSpec | None = Field(
         None, description="microlens: effective fill factor F + ε(1 − F), whole-pixel aperture, acceptance limit"
     )
     quantum_efficiency: float = Field(
-        0.6, ge=0.0, le=1.0, description="η of the constant-QE class 'mono', electrons per photon"
+        ccd_default("quantum_efficiency"),
+        ge=0.0,
+        le=1.0,
+        description="η of the constant-QE class 'mono', electrons per photon",
     )
     wavelength_range_nm: tuple[float, float] = Field(
-        (400.0, 700.0), description="band [λ₁, λ₂] in nm of the constant-QE class 'mono'"
+        ccd_default("wavelength_range_nm"), description="band [λ₁, λ₂] in nm of the constant-QE class 'mono'"
     )
     qe_curves: dict[ClassName, QECurve] | None = Field(
         None, max_length=64, description="η_c(λ) per colour-filter class name (a 'mono' entry replaces the constant QE)"
     )
-    qe_preset: Literal[QE_PRESETS] | None = Field(
+    qe_preset: QEPresetName | None = Field(
         None,
         description="classes R, G, B from colour-science's measured (relative) camera sensitivities "
         "colour.MSDS_CAMERA_SENSITIVITIES, scaled to qe_peak",
@@ -150,42 +189,63 @@ class CCDSensor(Spec):
         "photosite (0, 0) gets [0][0]); must tile and every class needs a QE",
     )
     f_number: float | None = Field(
-        2.8,
+        ccd_default("f_number"),
         gt=0.0,
         le=1000.0,
         description="collection cone f-number: projected solid angle π/(1+4N²) sr; "
         "null = hemisphere (π sr); a narrower microlens acceptance "
         "narrows it (GET /v1/sensors: effective_projected_solid_angle_sr)",
     )
-    full_well_e: float = Field(20000.0, gt=0.0, le=1e12, description="well capacity, electrons")
-    blooming: bool = Field(False, description="no anti-blooming drain: charge above the well spills along the column")
-    read_noise_e: float = Field(5.0, ge=0.0, le=1e6, description="read noise, electrons rms")
+    full_well_e: float = Field(ccd_default("full_well_e"), gt=0.0, le=1e12, description="well capacity, electrons")
+    blooming: bool = Field(
+        ccd_default("blooming"), description="no anti-blooming drain: charge above the well spills along the column"
+    )
+    read_noise_e: float = Field(ccd_default("read_noise_e"), ge=0.0, le=1e6, description="read noise, electrons rms")
     dark_current_e_per_s: float = Field(
-        0.0, ge=0.0, le=1e9, description="dark current at dark_reference_temperature_c, e⁻/s per photosite"
+        ccd_default("dark_current_e_per_s"),
+        ge=0.0,
+        le=1e9,
+        description="dark current at dark_reference_temperature_c, e⁻/s per photosite",
     )
     dark_reference_temperature_c: float = Field(
-        20.0, ge=-273.15, le=300.0, description="temperature the dark current is quoted at, °C"
+        ccd_default("dark_reference_temperature_c"),
+        ge=-273.15,
+        le=300.0,
+        description="temperature the dark current is quoted at, °C",
     )
-    temperature_c: float = Field(20.0, ge=-273.15, le=300.0, description="sensor temperature, °C")
-    dark_doubling_k: float = Field(8.0, gt=0.0, le=100.0, description="the dark current doubles every this many K")
-    prnu_percent: float = Field(0.0, ge=0.0, le=100.0, description="photo-response non-uniformity (rms gain), %")
-    dsnu_e: float = Field(0.0, ge=0.0, le=1e9, description="dark-signal non-uniformity (rms offset), e⁻")
+    temperature_c: float = Field(
+        ccd_default("temperature_c"), ge=-273.15, le=300.0, description="sensor temperature, °C"
+    )
+    dark_doubling_k: float = Field(
+        ccd_default("dark_doubling_k"), gt=0.0, le=100.0, description="the dark current doubles every this many K"
+    )
+    prnu_percent: float = Field(
+        ccd_default("prnu_percent"), ge=0.0, le=100.0, description="photo-response non-uniformity (rms gain), %"
+    )
+    dsnu_e: float = Field(
+        ccd_default("dsnu_e"), ge=0.0, le=1e9, description="dark-signal non-uniformity (rms offset), e⁻"
+    )
     serial_seed: int = Field(
-        0, ge=0, le=2**63 - 1, description="identifies one physical sensor: seeds its fixed PRNU/DSNU patterns"
+        ccd_default("serial_seed"),
+        ge=0,
+        le=2**63 - 1,
+        description="identifies one physical sensor: seeds its fixed PRNU/DSNU patterns",
     )
-    conversion_gain_dn_per_e: float = Field(0.2, gt=0.0, le=1e6, description="system gain K, DN per electron")
-    offset_dn: float = Field(0.0, ge=0.0, le=1e9, description="black level, DN")
-    bit_depth: int = Field(12, ge=1, le=32, description="ADC bits (1–32)")
+    conversion_gain_dn_per_e: float = Field(
+        ccd_default("conversion_gain_dn_per_e"), gt=0.0, le=1e6, description="system gain K, DN per electron"
+    )
+    offset_dn: float = Field(ccd_default("offset_dn"), ge=0.0, le=1e9, description="black level, DN")
+    bit_depth: int = Field(ccd_default("bit_depth"), ge=1, le=32, description="ADC bits (1–32)")
     electronics: ElectronicsSpec = Field(default_factory=ElectronicsSpec)
 
     @model_validator(mode="before")
     @classmethod
-    def _preset(cls, data):
+    def _preset(cls, data: Any) -> Any:
         return _merge_preset(data)
 
     @field_validator("qe_peak")
     @classmethod
-    def _peak(cls, v, info: ValidationInfo):
+    def _peak(cls, v: float | dict[str, float] | None, info: ValidationInfo) -> float | dict[str, float] | None:
         preset = info.data.get("qe_preset")
         if preset is None:
             if v is not None:
@@ -202,7 +262,7 @@ class CCDSensor(Spec):
 
     @field_validator("cfa")
     @classmethod
-    def _cfa(cls, v, info: ValidationInfo):
+    def _cfa(cls, v: str | list[list[str]], info: ValidationInfo) -> str | list[list[str]]:
         if isinstance(v, str):
             if v not in CFA_NAMES:
                 raise ValueError(
@@ -231,7 +291,7 @@ class CCDSensor(Spec):
         return v
 
     @model_validator(mode="after")
-    def _band(self):
+    def _band(self) -> Self:
         l1, l2 = self.wavelength_range_nm
         if not (100.0 <= l1 < l2 <= 3000.0):
             raise ValueError("wavelength_range_nm must satisfy 100 ≤ λ₁ < λ₂ ≤ 3000 nm")
@@ -273,11 +333,9 @@ class CharacterizationRequest(Spec):
 
     @field_validator("channels")
     @classmethod
-    def _channels(cls, v, info: ValidationInfo):
+    def _channels(cls, v: list[str] | None, info: ValidationInfo) -> list[str] | None:
         sensor = info.data.get("sensor")
         if v is not None and sensor is not None:
-            from .ccd import cfa_pattern
-
             names = {c for row in cfa_pattern(sensor.cfa) for c in row}
             bad = [c for c in v if c not in names]
             if bad:

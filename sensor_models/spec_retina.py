@@ -1,12 +1,39 @@
-"""Request specification of the retina (cone mosaic) sensor."""
+"""Request specification of the retina (cone mosaic) sensor (validated, unit-carrying).
+
+The mosaic follows Curcio et al. (1990) and ISETBio's defaults (Cottaris et al. 2019); the eye's blur is
+the Airy pattern of the pupil or Westheimer's (1986) point spread; drift is a random walk of diffusion
+constant D (Kuang et al. 2012).  See :mod:`sensor_models.retina`.
+
+References
+----------
+Curcio, C. A., Sloan, K. R., Kalina, R. E. & Hendrickson, A. E. (1990). Human photoreceptor topography.
+*Journal of Comparative Neurology*, 292(4), 497–523. https://doi.org/10.1002/cne.902920402
+
+Cottaris, N. P., Jiang, H., Ding, X., Wandell, B. A. & Brainard, D. H. (2019). A computational-observer
+model of spatial contrast sensitivity: effects of wave-front-based optics, cone-mosaic structure, and
+inference engine. *Journal of Vision*, 19(4):8, 1–27. https://doi.org/10.1167/19.4.8
+
+Westheimer, G. (1986). The eye as an optical instrument. In K. R. Boff, L. Kaufman & J. P. Thomas (Eds.),
+*Handbook of Perception and Human Performance*, Vol. 1, ch. 4. Wiley.
+
+Kuang, X., Poletti, M., Victor, J. D. & Rucci, M. (2012). Temporal encoding of spatial information
+during active visual fixation. *Current Biology*, 22(6), 510–514. https://doi.org/10.1016/j.cub.2012.01.050
+
+Stockman, A. & Sharpe, L. T. (2000). The spectral sensitivities of the middle- and long-wavelength-
+sensitive cones derived from measurements in observers of known genotype. *Vision Research*, 40(13),
+1711–1737. https://doi.org/10.1016/S0042-6989(00)00021-3
+"""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, Self
 
 from pydantic import Field, model_validator
 
+from .retina import MAX_ECC_DEG, MIN_FIELD_DEG
 from .spec import Spec
+
+__all__ = ["DensityTable", "Microsaccade", "PigmentSpec", "RetinaSensor"]
 
 
 class Microsaccade(Spec):
@@ -24,7 +51,7 @@ class DensityTable(Spec):
     values: list[float] = Field(min_length=2, max_length=10000)
 
     @model_validator(mode="after")
-    def _check(self):
+    def _check(self) -> Self:
         if len(self.values) != len(self.wavelengths_nm):
             raise ValueError("values and wavelengths_nm must have the same length")
         if any(b <= a for a, b in zip(self.wavelengths_nm, self.wavelengths_nm[1:])):
@@ -86,9 +113,7 @@ class RetinaSensor(Spec):
     pigments: PigmentSpec | None = Field(None, description="build sensitivities from absorbance and densities")
 
     @model_validator(mode="after")
-    def _range(self):
-        from .retina import MAX_ECC_DEG, MIN_FIELD_DEG
-
+    def _range(self) -> Self:
         (w, h), (cx, cy) = self.field_deg, self.center_ecc_deg
         if not (MIN_FIELD_DEG <= w <= 2 * MAX_ECC_DEG and MIN_FIELD_DEG <= h <= 2 * MAX_ECC_DEG):
             raise ValueError(f"field_deg must lie between {MIN_FIELD_DEG}° (a few cones) and {2 * MAX_ECC_DEG}°")

@@ -11,7 +11,7 @@ __all__ = ["capture", "display"]
 def __getattr__(name: str):
     # lazy, so that importing the engine layer does not import the application layer above it
     if name in __all__:
-        from service import app
+        from service import app  # noqa: PLC0415  (lazy: see above)
 
         return getattr(app, name)
     raise AttributeError(f"module 'service' has no attribute {name!r}")

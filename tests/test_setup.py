@@ -4,6 +4,7 @@
 import fnmatch
 import re
 import shlex
+import subprocess
 import tomllib
 from pathlib import Path
 
@@ -19,12 +20,22 @@ def _code_blocks(text):
 
 
 def test_readme_starts_with_serve_then_test_commands_and_ci_runs_the_test_command():
-    blocks = _code_blocks((ROOT / "README.md").read_text())
+    text = (ROOT / "README.md").read_text()
+    blocks = _code_blocks(text)
     serve, test = blocks[0], blocks[1]
     assert "python -m service serve" in serve
     assert "pytest" in test
+    bash_blocks = [b.strip() for b in re.findall(r"^```bash\n(.*?)^```$", text, flags=re.S | re.M)]
+    assert bash_blocks[:2] == [serve, test], "the serve and test commands must be the first two ```bash blocks"
+    # .ci/run runs the README's test command verbatim: written out, or read from README.md when it runs
     ci = (ROOT / ".ci" / "run").read_text()
-    assert test in ci.splitlines(), ".ci/run must run the README's test command verbatim"
+    extract = next((line for line in ci.splitlines() if line.startswith("cmd=$(")), None)
+    if extract is None:
+        assert test in ci.splitlines(), ".ci/run must run the README's test command verbatim"
+    else:
+        got = subprocess.run(["bash", "-c", extract[len("cmd=$(") : -1]], cwd=ROOT, capture_output=True, text=True)
+        assert got.stdout.strip() == test, ".ci/run must extract the README's test command"
+        assert 'bash -c "$cmd"' in ci, ".ci/run must run the command it extracts"
 
 
 def _dockerfile():
@@ -104,15 +115,24 @@ def _ignored(path, patterns):
 
 def test_dockerignore_keeps_what_the_image_copies_and_nothing_else():
     patterns = [
-        line.strip() for line in (ROOT / ".dockerignore").read_text().splitlines() if line.strip() and not line.startswith("#")
+        line.strip()
+        for line in (ROOT / ".dockerignore").read_text().splitlines()
+        if line.strip() and not line.startswith("#")
     ]
     copied = [src for c in (r for r in _dockerfile() if r.upper().startswith("COPY ")) for src in shlex.split(c)[1:-1]]
     for src in copied:
         assert (ROOT / src).exists(), src
         assert not _ignored(src, patterns), f".dockerignore excludes {src}, which the Dockerfile copies"
     assert not _ignored("service/engine/imaging.py", patterns)
-    for path in (".venv/bin/python", ".git/HEAD", "service/__pycache__/x.pyc", "sensorium.egg-info/PKG-INFO",
-                 ".pytest_cache/v", "benchmarks/out/x", "tests/test_setup.py"):
+    for path in (
+        ".venv/bin/python",
+        ".git/HEAD",
+        "service/__pycache__/x.pyc",
+        "sensorium.egg-info/PKG-INFO",
+        ".pytest_cache/v",
+        "benchmarks/out/x",
+        "tests/test_setup.py",
+    ):
         assert _ignored(path, patterns), f".dockerignore lets {path} into the build context"
 
 

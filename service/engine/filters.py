@@ -47,7 +47,7 @@ import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, TypeAlias, cast
+from typing import Any, Literal, TypeAlias, cast, get_args
 
 import numpy as np
 import numpy.typing as npt
@@ -66,6 +66,7 @@ __all__ = [
     "kaiser_window",
     "make_filter",
     "FILTER_NAMES",
+    "FilterName",
 ]
 
 #: What a filter returns: an array, or a numpy scalar for scalar input.
@@ -747,6 +748,22 @@ _REGISTRY: dict[str, tuple[type[Filter], dict[str, float] | None]] = {
 
 #: Every name accepted by :func:`make_filter`.
 FILTER_NAMES: tuple[str, ...] = tuple(_REGISTRY)
+
+#: The registry names as a Literal (for typed request fields); checked against the registry at import.
+FilterName = Literal[
+    "box",
+    "tent",
+    "gaussian",
+    "mitchell",
+    "bspline",
+    "catmull_rom",
+    "mitchell_netravali",
+    "lanczos",
+    "kaiser_sinc",
+    "sinc",
+]
+if get_args(FilterName) != FILTER_NAMES:
+    raise RuntimeError("FilterName must list the registry's names in order")
 
 
 def make_filter(name: str, **params: Any) -> Filter:

@@ -79,9 +79,7 @@ def _makes_rays(optics: Optics) -> TypeGuard[RayOptics]:
 
 
 # ---------------------------------------------------------------- spectral weights
-def spectral_weights(
-    responses: Sequence[Spectrum], basis: Sequence[Spectrum] | None
-) -> tuple[np.ndarray, np.ndarray]:
+def spectral_weights(responses: Sequence[Spectrum], basis: Sequence[Spectrum] | None) -> tuple[np.ndarray, np.ndarray]:
     """W[c, k] = ∫Q_c B_k λ dλ / ∫Q_c λ dλ (dimensionless per basis unit) and its line-only part.
 
     ``basis`` None (grey) gives W = 1.  Lines in B_k are integrated exactly (their weight × Q_c λ).

@@ -6,7 +6,8 @@ For every photosite i it estimates an integral written as the expectation of an
     F_i = E_u[ f_i(u) ],
 
 by Monte Carlo, with its standard error from the spread of independent replicate
-means (see :mod:`service.samplers`).  The integrand (built by :mod:`service.imaging`)
+means (see :mod:`service.engine.samplers`; Owen 1997, L'Ecuyer & Lemieux 2002).  The
+integrand (built by :mod:`service.engine.imaging`)
 maps u to a point on the photosite aperture, a point on the pupil, a time and a
 wavelength, evaluates the scene and applies the weights; the integrator knows none of
 that.  Photosites are processed in tiles of a bounded number of samples, so memory
@@ -17,6 +18,17 @@ results do not depend on the tiling or on the number of threads.
 Adaptive sampling: with ``target_rel_error`` the integrator runs rounds of n samples
 (each round independent, from its own seed stream) and keeps sampling only the
 photosites whose standard error is still above target × max(|F_i|, floor).
+
+References
+----------
+Owen, A. B. (1997). Scrambled net variance for integrals of smooth functions. *The Annals of
+Statistics*, 25(4), 1541–1562. https://doi.org/10.1214/aos/1031594731
+
+L'Ecuyer, P. & Lemieux, C. (2002). Recent advances in randomized quasi-Monte Carlo methods. In
+M. Dror, P. L'Ecuyer & F. Szidarovszky (Eds.), *Modeling Uncertainty*, 419–474. Springer.
+https://doi.org/10.1007/0-306-48102-2_20
+
+Owen, A. B. (2013). *Monte Carlo Theory, Methods and Examples*. https://artowen.su.domains/mc/
 """
 
 from __future__ import annotations
@@ -26,7 +38,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from service.engine.samplers import BLOCK, Sampler
+from service.engine.protocols import Integrand, Photosites, Sampler, Scene
+from service.engine.samplers import BLOCK
+
+__all__ = ["Estimate", "aperture_integrand", "integrate", "integrate_function", "tile_photosites"]
 
 
 @dataclass
@@ -67,7 +82,7 @@ def _round_seed(seed: int, rnd: int) -> int:
 
 
 def integrate_function(
-    integrand,
+    integrand: Integrand,
     count: int,
     sampler: Sampler,
     samples_per_photosite: int,
@@ -124,7 +139,7 @@ def integrate_function(
     for rnd in range(rounds):
         rseed = _round_seed(seed, rnd)
 
-        def work(first: int) -> None:
+        def work(first: int, rseed: int = rseed, active: np.ndarray = active) -> None:
             cnt = min(tile, count - first)
             act = active[first : first + cnt]
             if not act.any():
@@ -164,7 +179,9 @@ def integrate_function(
     return Estimate(mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=nrep * m)
 
 
-def _moments(s1, s2, nrep, C, block: int = 2**18):
+def _moments(
+    s1: np.ndarray, s2: np.ndarray, nrep: np.ndarray, C: int, block: int = 2**18
+) -> tuple[np.ndarray, np.ndarray]:
     """Mean and standard error from the sums of replicate means, computed in place in ``s1`` (→ mean) and
     ``s2`` (→ std error), block by block: this runs once over the whole sensor, and every fresh full-size
     temporary would cost a first touch of its memory.  Photosites with fewer than two replicates get NaN."""
@@ -183,11 +200,11 @@ def _moments(s1, s2, nrep, C, block: int = 2**18):
     return s1, s2
 
 
-def aperture_integrand(scene, photosites):
+def aperture_integrand(scene: Scene, photosites: Photosites) -> Integrand:
     """Integrand of the foundation's area-only integral: scene radiance at a uniform point of the box aperture."""
     aperture = photosites.aperture
 
-    def f(idx, u):
+    def f(idx: np.ndarray, u: np.ndarray) -> np.ndarray:
         xc, yc = photosites.centres_at(idx)
         dx, dy, w = aperture.sample(u[..., 0], u[..., 1], idx)
         dx += xc[:, None, None]
@@ -201,8 +218,8 @@ def aperture_integrand(scene, photosites):
 
 
 def integrate(
-    scene,
-    photosites,
+    scene: Scene,
+    photosites: Photosites,
     sampler: Sampler,
     samples_per_photosite: int,
     replicates: int,

@@ -56,7 +56,9 @@ class BoxAperture:
         """∫P(x) dA in m²."""
         return self.width_m * self.height_m
 
-    def sample(self, u: np.ndarray, v: np.ndarray, idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, None]:
+    def sample(
+        self, u: np.ndarray, v: np.ndarray, idx: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, None]:
         """Map canonical u, v ∈ [0, 1) to offsets (metres) from the photosite centre.
 
         ``idx`` (photosite indices, shape (k,)) lets apertures vary per site; the box ignores it.
@@ -212,7 +214,9 @@ class DiskAperture:
         area: np.ndarray = np.pi * np.square(d) / 4.0
         return area
 
-    def sample(self, u: np.ndarray, v: np.ndarray, idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, None]:
+    def sample(
+        self, u: np.ndarray, v: np.ndarray, idx: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, None]:
         """Uniform points on the disk by the concentric map (weight None: P/pdf constant)."""
         x, y = concentric_disk(u, v)
         r = 0.5 * _per_site(self.diameter_m, idx)
@@ -239,7 +243,9 @@ class GaussianAperture:
         area: np.ndarray = 2.0 * np.pi * np.square(s)
         return area
 
-    def sample(self, u: np.ndarray, v: np.ndarray, idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, None]:
+    def sample(
+        self, u: np.ndarray, v: np.ndarray, idx: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, None]:
         """Box–Muller: r = σ·sqrt(−2 ln(1 − u)), φ = 2πv (exact importance sampling of P)."""
         s = _per_site(self.sigma_m, idx)
         r = s * np.sqrt(-2.0 * np.log1p(-u))

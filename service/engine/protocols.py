@@ -20,7 +20,7 @@ typing). Python Enhancement Proposals. https://peps.python.org/pep-0544/
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol, TypeAlias
+from typing import TYPE_CHECKING, Protocol, TypeAlias
 
 import numpy as np
 
@@ -72,6 +72,10 @@ class Scene(Protocol):
 
     def box_mean(self, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
         """Exact mean radiance over rectangles [x0, x1] × [y0, y1] (m); None where there is no closed form."""
+        ...
+
+    def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
+        """Highest local spatial frequency (cycles/m) within |x|, |y| ≤ half extents (m); None if unbounded."""
         ...
 
 
@@ -205,9 +209,7 @@ class Sampler(Protocol):
         """Replicates used for n samples per photosite when the request does not say."""
         ...
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         """u ∈ [0, 1)^dims of shape (count, replicates, per_replicate, dims) for photosites first .. first+count−1."""
         ...
 
@@ -228,3 +230,34 @@ class PSF(Protocol):
     ) -> tuple[np.ndarray, np.ndarray]:
         """Offsets (dx, dy) in metres on the sensor for canonical u1, u2."""
         ...
+
+
+if TYPE_CHECKING:  # static conformance: mypy checks that the engine's classes satisfy these protocols
+    from service.engine import imaging, optics, photosites, samplers, scenes
+
+    def _conformance(
+        contact: optics.Contact,
+        pinhole: optics.Pinhole,
+        lens: optics.ThinLens,
+        pose: optics.CameraPose,
+        grid: photosites.GridPhotosites,
+        points: photosites.PointPhotosites,
+        box: photosites.BoxAperture,
+        disk: photosites.DiskAperture,
+        gauss: photosites.GaussianAperture,
+        scene: scenes.Scene,
+        zone_plate: scenes.ZonePlate,
+        moving: scenes.Moving,
+        spectral: scenes.Spectral,
+        sampler: samplers.Sampler,
+        sobol: samplers.OwenSobolSampler,
+        airy: imaging.AiryPSF,
+    ) -> None:
+        _optics: list[Optics] = [contact, pinhole, lens]
+        _ray_optics: list[RayOptics] = [pinhole, lens]
+        _camera: Camera = pose
+        _photosites: list[Photosites] = [grid, points]
+        _apertures: list[Aperture] = [box, disk, gauss]
+        _scenes: list[Scene] = [scene, zone_plate, moving, spectral]
+        _samplers: list[Sampler] = [sampler, sobol]
+        _psf: PSF = airy

@@ -194,9 +194,7 @@ class RandomSampler(Sampler):
     def default_replicates(self, n: int) -> int:
         return n
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         return block_draw(first, count, (replicates, per_replicate, dims), seed, self.stream)
 
 
@@ -217,9 +215,7 @@ class GridSampler(Sampler):
         r = (2 if nx % 2 == 0 else 1) * (2 if ny % 2 == 0 else 1)
         return r
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         n = per_replicate * replicates
         nx, ny = grid_factors(n)
         i = np.arange(n)
@@ -251,9 +247,7 @@ class JitteredSampler(Sampler):
     name = "jittered"
     stream = 3
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         corners, size = _strata_2d(per_replicate)
         jit = block_draw(first, count, (replicates, per_replicate, 2), seed, self.stream)
         jit *= size
@@ -306,9 +300,7 @@ class PoissonDiskSampler(Sampler):
     name = "poisson_disk"
     stream = 4
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         base = periodic_poisson_disk(per_replicate, int(seed) & 0xFFFF)
         shift = block_draw(first, count, (replicates, 1, 2), seed, self.stream)
         u2 = base + shift
@@ -333,9 +325,7 @@ class SobolSampler(Sampler):
     name = "sobol"
     stream = 5
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         base = _sobol_base(per_replicate, dims, int(seed) & 0xFFFFFFFF)
         shift = block_draw(first, count, (replicates, 1, dims), seed, self.stream, kind="uint32")
         bits = np.bitwise_xor(base, shift)
@@ -370,9 +360,7 @@ class HaltonSampler(Sampler):
     name = "halton"
     stream = 6
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         base = _halton_base(per_replicate, dims, int(seed) & 0xFFFFFFFF)
         shift = block_draw(first, count, (replicates, 1, dims), seed, self.stream)
         u: np.ndarray = base + shift
@@ -462,9 +450,7 @@ class OwenSobolSampler(Sampler):
     name = "owen_sobol"
     stream = 7
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         rev = _sobol_reversed_ints(per_replicate, dims)
         seeds = block_draw(first, count, (replicates, 1, dims), seed, self.stream, kind="uint32")
         bits = reverse_bits32(laine_karras_permutation(rev, seeds))
@@ -508,9 +494,7 @@ class MultiJitteredSampler(Sampler):
     name = "multijittered"
     stream = 8
 
-    def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
-    ) -> np.ndarray:
+    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
         nx, ny = grid_factors(per_replicate)
         kx = block_draw(first, count, (replicates, nx), seed, self.stream + 10)
         ky = block_draw(first, count, (replicates, ny), seed, self.stream + 20)

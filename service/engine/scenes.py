@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import fresnel
 
+from service.engine import protocols
 from service.engine.spectra import Spectrum
 
 __all__ = [
@@ -371,7 +372,7 @@ class Grating(Scene):
 class SceneWrapper(Scene):
     """A scene built on a ``base`` scene: delegates channels, spectral basis, range and frequency bound."""
 
-    base: Scene
+    base: protocols.Scene
 
     @property
     def channels(self) -> int:
@@ -396,7 +397,7 @@ class Moving(SceneWrapper):
     (counter-clockwise) about ``rotation_center_m``; at time t the content at p came from
     R(−ωt)(p − c) + c − v t.  Time t in seconds from the start of the exposure."""
 
-    base: Scene
+    base: protocols.Scene
     velocity_m_s: tuple[float, float] = (0.0, 0.0)
     angular_velocity_rad_s: float = 0.0
     rotation_center_m: tuple[float, float] = (0.0, 0.0)
@@ -437,7 +438,7 @@ class Moving(SceneWrapper):
 class Flicker(SceneWrapper):
     """A temporally modulated source: L(x, t) = L₀(x)·(1 + m·sin(2πft + φ)), 0 ≤ m ≤ 1, f in Hz."""
 
-    base: Scene
+    base: protocols.Scene
     frequency_hz: float
     modulation: float = 1.0
     phase_rad: float = 0.0
@@ -483,7 +484,7 @@ class Spectral(SceneWrapper):
     wavelength integral against any sensitivity is then exact (``spectral_basis``).
     """
 
-    base: Scene
+    base: protocols.Scene
     spd: Spectrum
 
     @property

@@ -55,7 +55,7 @@ class Shutter:
 
     @property
     def kind(self) -> str:
-        """"global box", "rolling trapezoid", ... (for plans)."""
+        """ "global box", "rolling trapezoid", ... (for plans)."""
         shape = "box" if self.open_s == 0 and self.close_s == 0 else "trapezoid"
         return ("rolling " if self.line_delay_s > 0 else "global ") + shape
 

@@ -60,7 +60,7 @@ __all__ = [
     "luminous_efficacy_lm_per_w",
 ]
 
-HC_J_NM = PLANCK_J_S * SPEED_OF_LIGHT_M_S * 1e9  # h·c in J·nm: photon energy = HC_J_NM / λ_nm
+HC_J_NM: float = PLANCK_J_S * SPEED_OF_LIGHT_M_S * 1e9  # h·c in J·nm: photon energy = HC_J_NM / λ_nm
 
 
 @dataclass(frozen=True)
@@ -192,13 +192,11 @@ def flat(band_nm: Sequence[float], value: float = 1.0, name: str = "flat") -> Sp
 
 
 #: First and second radiation constants of Planck's law from the exact SI constants (CODATA 2018).
-PLANCK_C1_W_M2 = 2.0 * math.pi * PLANCK_J_S * SPEED_OF_LIGHT_M_S**2  # c₁ = 2πhc², W·m²
-PLANCK_C2_M_K = PLANCK_J_S * SPEED_OF_LIGHT_M_S / BOLTZMANN_J_K  # c₂ = hc/k, m·K
+PLANCK_C1_W_M2: float = 2.0 * math.pi * PLANCK_J_S * SPEED_OF_LIGHT_M_S**2  # c₁ = 2πhc², W·m²
+PLANCK_C2_M_K: float = PLANCK_J_S * SPEED_OF_LIGHT_M_S / BOLTZMANN_J_K  # c₂ = hc/k, m·K
 
 
-def blackbody(
-    temperature_k: float, band_nm: tuple[float, float] = (360.0, 830.0), step_nm: float = 1.0
-) -> Spectrum:
+def blackbody(temperature_k: float, band_nm: tuple[float, float] = (360.0, 830.0), step_nm: float = 1.0) -> Spectrum:
     """Planck spectral radiance in W·sr⁻¹·m⁻²·nm⁻¹ at ``temperature_k`` (K), sampled every ``step_nm`` nm
     over ``band_nm`` (Planck 1901).
 
