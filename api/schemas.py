@@ -42,6 +42,11 @@ class PlanModel(BaseModel):
     method: str = Field(description="exact, monte_carlo or adaptive")
     planner: bool
     error_model: str
+    error_degrees_of_freedom: dict[str, float] | None = Field(
+        None,
+        description="min, median and max over photosites of the degrees of freedom of std_error "
+        "(|mean − truth|/std_error follows Student's t with them); null where there is no error estimate",
+    )
     notes: list[str] = []
 
 

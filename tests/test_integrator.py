@@ -6,7 +6,7 @@ from exact import fresnel_box_mean_sin, grey_photons, pixel_boxes
 from scipy import stats
 
 from service import app as engine
-from service.engine.integrator import integrate
+from service.engine.integrator import integrate, integrate_function
 from service.engine.limits import Limits
 from service.engine.photosites import BoxAperture, GridPhotosites
 from service.engine.samplers import SAMPLER_NAMES, make_sampler
@@ -106,13 +106,13 @@ def test_zone_plate_within_reported_error_and_calibrated(sampler):
     se = r.std_error
     assert np.all(se > 0)
     z = np.abs(err) / se
-    R = r.plan["replicates"]
-    df = R - 1
+    df = r.std_error_dof  # pooled over 5 × 5 neighbourhoods: about 70 dof here (3 per photosite alone)
+    assert np.all(df >= r.plan["replicates"] - 1 - 1e-9)
     # nearly all pixels within a few standard errors (Student t with 3 dof promises 98.5 % within 5;
     # digitally shifted Sobol has heavier tails, about 96 %: see README, "Error model")
     assert np.mean(z < 5) > 0.95
     # calibration: coverage of ±2 se matches the t distribution the plan states
-    promised = 2 * stats.t.cdf(2.0, df) - 1
+    promised = np.mean(2 * stats.t.cdf(2.0, df) - 1)
     assert np.mean(z < 2) == pytest.approx(promised, abs=0.05)
     # the reported rmse matches the true rmse
     assert r.estimated_rmse == pytest.approx(np.sqrt(np.mean(err**2)), rel=0.2)
@@ -234,3 +234,51 @@ def test_memory_is_bounded_by_tiles():
         limits,
     )
     np.testing.assert_array_equal(r.mean, 1.5)
+
+
+# ---------------------------------------------------------------- numerically hard accumulation
+@pytest.mark.parametrize("sampler", ["random", "jittered", "owen_sobol"])
+def test_replicate_variance_survives_a_huge_offset(sampler):
+    """f = 10¹² + 10⁻³·g(u): the variance is translation invariant, so std_error must equal the one of
+    10⁻³·g(u) computed from the same (rounded) values without the offset.  E[x²] − E[x]² in float64 loses
+    all of it (10²⁴ · 2⁻⁵³ ≈ 10⁸ ≫ (10⁻³)²) and the clamp returned 0 or noise."""
+    offset, feature = 1e12, 1e-3
+    s = make_sampler(sampler)
+    n, R, count = 64, s.default_replicates(64), 32
+    seen = {}
+
+    def f(idx, u):
+        g = np.where(u[..., 0] > 0.3 + 0.01 * idx[:, None, None], 1.0, 0.0) + u[..., 1]
+        v = offset + feature * g
+        seen.setdefault("v", []).append((idx.copy(), v.copy()))
+        return v
+
+    est = integrate_function(f, count, s, n, R, 2, seed=7, neighbour_sum=None)
+    idx, v = seen["v"][0]
+    assert np.array_equal(idx, np.arange(count))
+    # reference: exact differences (Sterbenz), two-pass variance of the replicate means, in longdouble
+    d = (v - offset).astype(np.longdouble)
+    rep = d.mean(axis=2)
+    var = ((rep - rep.mean(axis=1, keepdims=True)) ** 2).sum(axis=1) / (R - 1) / R
+    ref_se = np.sqrt(var.astype(np.float64))
+    assert np.all(ref_se > 0)
+    np.testing.assert_allclose(est.std_error, ref_se, rtol=1e-9)
+    np.testing.assert_allclose(est.mean - offset, rep.mean(axis=1).astype(np.float64), rtol=0, atol=2e-4)
+
+
+def test_running_moments_merge_rounds_stably():
+    """Adaptive rounds merge replicate batches (Chan et al.): k rounds of R replicates give the same mean and
+    error as one pass over all k·R replicate means, with a 10¹² offset."""
+    from service.engine.integrator import _Moments
+
+    rng = np.random.default_rng(3)
+    vals = 1e12 + 1e-3 * rng.random((5, 12, 4))  # 5 photosites, 12 replicates of 4 samples
+    acc = _Moments(5, (5,), 4)
+    for r0 in range(0, 12, 3):
+        acc.add(slice(0, 5), vals[:, r0 : r0 + 3])
+    mean, se, dof = acc.result()
+    d = (vals - vals[:, :1, :1]).astype(np.longdouble)
+    rep = d.mean(axis=2)
+    ref = np.sqrt((((rep - rep.mean(axis=1, keepdims=True)) ** 2).sum(axis=1) / 11 / 12).astype(np.float64))
+    np.testing.assert_allclose(se, ref, rtol=1e-9)
+    np.testing.assert_array_equal(dof, 11.0)

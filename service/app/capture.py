@@ -126,6 +126,7 @@ def capture(
         timing_s=t3 - t0,
         request=req.model_dump(mode="json"),
         timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0},
+        std_error_dof=None if est.dof is None else np.asarray(est.dof).reshape(shape),
     )
 
 

@@ -16,6 +16,7 @@ from service.engine.errors import InputError, LimitError
 from service.engine.imaging import make_integrand, plan_imaging
 from service.engine.integrator import integrate_function
 from service.engine.limits import Limits
+from service.engine.pooling import neighbour_sum_for
 from service.engine.samplers import make_sampler
 
 __all__ = [
@@ -78,7 +79,7 @@ def check_cost(
         )
 
 
-def _error_model(sampler, n, r, plan_dims):
+def _error_model(sampler, n, r, plan_dims, pooled: bool = True):
     if plan_dims == 0:
         return "every dimension exact or dropped: exact to floating-point rounding; std_error is 0"
     if sampler.deterministic:
@@ -86,14 +87,34 @@ def _error_model(sampler, n, r, plan_dims):
             f"spread of {r} interleaved sub-grid means / sqrt({r}); the grid is deterministic, so this "
             "indicates discretisation error but is not a statistical error"
         )
-    if r == n:
-        return "sample standard deviation / sqrt(n) (independent samples)"
-    if r > 1:
-        return (
-            f"standard deviation of {r} independently randomised replicate means / sqrt({r}); "
-            f"|estimate − truth|/std_error follows Student's t with {r - 1} degrees of freedom"
-        )
-    return "one replicate: no error estimate (std_error is NaN / null)"
+    if r < 2:
+        return "one replicate: no error estimate (std_error is NaN / null)"
+    own = (
+        "sample standard deviation of the n independent samples"
+        if r == n
+        else f"spread of the {r} independently randomised replicate means"
+    )
+    if not pooled:
+        return f"{own} / sqrt({r}); |estimate − truth|/std_error follows Student's t with {r - 1} degrees of freedom"
+    return (
+        f"{own}, pooled over the photosite's neighbourhood (5 × 5 same-class photosites on a grid, 19 nearest "
+        "same-class sites in a mosaic) with each neighbour weighted by its sample variance (an empirical-Bayes "
+        "moderated variance, Smyth 2004), / sqrt(replicates); floor: sample std / n^1.5, so varying samples never "
+        "give 0. |estimate − truth|/std_error follows Student's t with the degrees of freedom in "
+        "error_degrees_of_freedom (per photosite: Kish-effective number of pooled estimates × (replicates − 1))"
+    )
+
+
+def _dof_summary(est, plan_dims, sampler):
+    dof = getattr(est, "dof", None)
+    if plan_dims == 0 or sampler.deterministic or dof is None:
+        return None
+    d = np.asarray(dof, dtype=np.float64)
+    se = np.asarray(est.std_error, dtype=np.float64)
+    d = d[np.isfinite(d) & (se > 0)]  # where the error is exactly 0 its dof says nothing
+    if d.size == 0:
+        return None
+    return {"min": float(d.min()), "median": float(np.median(d)), "max": float(d.max())}
 
 
 def integrate_plan(
@@ -125,6 +146,8 @@ def integrate_plan(
     adaptive = sampling.target_rel_error is not None and iplan.dims > 0
     rounds = max(1, sampling.max_samples_per_pixel // n) if adaptive else 1
     integrand = make_integrand(scene, sites, optics, shutter, responses, iplan, output_matrix=output_matrix)
+    pooled = iplan.dims > 0 and not sampler.deterministic
+    neighbour_sum = neighbour_sum_for(sites) if pooled else None
     t1 = time.perf_counter()
     est = integrate_function(
         integrand,
@@ -140,12 +163,21 @@ def integrate_plan(
         target_rel_error=sampling.target_rel_error if adaptive else None,
         max_rounds=rounds,
         rel_floor=error_floor(scene) if rel_floor is None else rel_floor,
+        neighbour_sum=neighbour_sum,
     )
     elapsed = time.perf_counter() - t1
     if iplan.dims == 0:
         est.std_error = np.zeros_like(est.mean)
         est.samples_used = np.zeros(sites.count, dtype=np.int64)
-    return est, {"n": n, "r": r, "adaptive": adaptive, "sampler": sampler, "seconds": elapsed}
+        est.dof = None
+    return est, {
+        "n": n,
+        "r": r,
+        "adaptive": adaptive,
+        "sampler": sampler,
+        "seconds": elapsed,
+        "pooled": neighbour_sum is not None,
+    }
 
 
 def plan_summary(iplan, est, info, sampling) -> dict:
@@ -160,7 +192,8 @@ def plan_summary(iplan, est, info, sampling) -> dict:
         "replicates": int(r if iplan.dims else 0),
         "method": "exact" if iplan.dims == 0 else ("adaptive" if info["adaptive"] else "monte_carlo"),
         "planner": sampling.planner,
-        "error_model": _error_model(sampler, n, r, iplan.dims),
+        "error_model": _error_model(sampler, n, r, iplan.dims, info.get("pooled", False)),
+        "error_degrees_of_freedom": _dof_summary(est, iplan.dims, sampler),
     }
 
 

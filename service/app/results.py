@@ -65,6 +65,9 @@ class Result:
         The validated request (defaults filled in).
     timings_s : dict
         Wall time of each stage, seconds.
+    std_error_dof : ndarray, optional
+        Degrees of freedom of each ``std_error`` (|mean − truth|/std_error ~ Student t with them); None where
+        there is no error estimate.  The plan's ``error_degrees_of_freedom`` summarises it.
     """
 
     kind: ClassVar[str] = "capture"
@@ -77,6 +80,7 @@ class Result:
     timing_s: float
     request: dict
     timings_s: dict = field(default_factory=dict)
+    std_error_dof: np.ndarray | None = None
 
     @property
     def estimated_rmse(self) -> float | None:

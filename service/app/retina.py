@@ -198,4 +198,5 @@ def capture_retina(req, limits: Limits, output_format, t0) -> RetinaCaptureResul
         request=req.model_dump(mode="json"),
         cones=cones,
         timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0},
+        std_error_dof=est.dof,
     )

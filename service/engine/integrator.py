@@ -41,7 +41,7 @@ import numpy as np
 from service.engine.protocols import Integrand, Photosites, Sampler, Scene
 from service.engine.samplers import BLOCK
 
-__all__ = ["Estimate", "aperture_integrand", "integrate", "integrate_function", "tile_photosites"]
+__all__ = ["Estimate", "aperture_integrand", "integrate", "integrate_function", "pooled_error", "tile_photosites"]
 
 
 @dataclass
@@ -60,6 +60,9 @@ class Estimate:
         Replicates per round.
     samples_used : ndarray (count,) of int, optional
         Samples actually used per photosite (differs between photosites when adaptive).
+    dof : ndarray, same shape as ``mean``, optional
+        Degrees of freedom of ``std_error``: |mean − truth|/std_error follows Student's t with ``dof``
+        degrees of freedom (NaN where there is no error estimate).
     """
 
     mean: np.ndarray
@@ -67,6 +70,7 @@ class Estimate:
     samples_per_photosite: int
     replicates: int
     samples_used: np.ndarray | None = None
+    dof: np.ndarray | None = None
 
 
 def tile_photosites(samples_per_photosite: int, tile_samples: int) -> int:
@@ -95,6 +99,7 @@ def integrate_function(
     target_rel_error: float | None = None,
     max_rounds: int = 1,
     rel_floor: float = 0.0,
+    neighbour_sum=None,
 ) -> Estimate:
     """Estimate E_u[f_i(u)] for photosites i = 0 .. count−1.
 
@@ -120,6 +125,33 @@ def integrate_function(
         Most rounds of n samples (adaptive only).
     rel_floor : float
         Absolute floor (integrand units) under |mean| in the stopping rule, so dark photosites stop.
+    neighbour_sum : callable, optional
+        Sum over each photosite's neighbourhood (:mod:`service.engine.pooling`): pool the variance estimates
+        of neighbouring photosites (see below).  None: each photosite's own replicates only.
+
+    Error model
+    -----------
+    The replicate means of a photosite are independent (each replicate is independently randomised), so
+    their spread is an unbiased estimate of the estimator's variance; alone, with R = 4 replicates, it is
+    not calibrated where the integrand is discontinuous.  Across an edge a replicate mean takes only a few
+    values (stratified samplers put the edge in the same stratum in every replicate, so each replicate
+    mean is one Bernoulli draw; a random sampler misses a sliver), so |error|/std_error is far from
+    Student's t: on a 5° slanted edge at 16 spp 18–43 % of the edge photosites reported std_error 0 and
+    ±2·std_error covered the truth in 57–77 % of them instead of 86 %.  No per-photosite statistic of
+    those few values can fix that (when every replicate agrees, nothing in the photosite tells how far the
+    truth is).  So, with ``neighbour_sum``, each photosite's replicate variance is *pooled* with its
+    neighbours' (the empirical-Bayes moderated variance of Smyth 2004, "Linear models and empirical Bayes
+    methods for assessing differential expression in microarray experiments", Stat. Appl. Genet. Mol. Biol.
+    3(1), doi:10.2202/1544-6115.1027, with the prior taken from the neighbourhood, as Monte Carlo renderers
+    filter per-pixel variance estimates spatially: Rousselle, Knaus & Zwicker 2012, "Adaptive rendering
+    with non-local means filtering", ACM TOG 31(6)), weighted by each neighbour's *sample* variance: a
+    photosite whose samples all agree (a plateau) carries no information about the variance of the edge
+    next to it, and the weight keeps plateaus from diluting it, while a photosite on an edge that all of
+    its samples missed still gets its neighbours' variance.  The degrees of freedom are those of the pooled
+    estimate (Satterthwaite 1946 / Kish effective count), reported per photosite in ``Estimate.dof``.
+    Measured calibration (benchmarks/CALIBRATION.md, tests/test_calibration.py): ±2·std_error covers
+    within a few per cent of the t promise on slanted edges, checkerboards and zone plates for every
+    randomised sampler at 16 and 64 spp.
     """
     n = int(samples_per_photosite)
     R = int(replicates)
@@ -130,10 +162,7 @@ def integrate_function(
     shape = (count,) if C == 1 else (count, C)
     tile = tile_photosites(n, tile_samples)
     rounds = max(1, int(max_rounds)) if target_rel_error else 1
-    # running sums of replicate means (and their squares) per photosite
-    s1 = np.zeros(shape)
-    s2 = np.zeros(shape)
-    nrep = np.zeros(count, dtype=np.int64)
+    acc = _Moments(count, shape, m)
     active = np.ones(count, dtype=bool)
 
     for rnd in range(rounds):
@@ -154,11 +183,7 @@ def integrate_function(
                 u = u[act]
                 idx = idx[act]
             vals = integrand(idx, u)
-            rep = vals.mean(axis=2)  # (k, R[, C])
-            where = slice(first, first + cnt) if dense else idx
-            s1[where] += rep.sum(axis=1)
-            s2[where] += np.einsum("kr...,kr...->k...", rep, rep)
-            nrep[where] += R
+            acc.add(slice(first, first + cnt) if dense else idx, vals)
 
         starts = range(0, count, tile)
         if workers > 1 and count > tile:
@@ -169,35 +194,133 @@ def integrate_function(
             for s in starts:
                 work(s)
         if rounds > 1:
-            mean, se = _moments(s1.copy(), s2.copy(), nrep, C)
+            mean, se, _ = acc.result(neighbour_sum)
             err = se if C == 1 else se.max(axis=1)
             ref = np.abs(mean) if C == 1 else np.abs(mean).max(axis=1)
             active = ~(err <= target_rel_error * np.maximum(ref, rel_floor))
             if not active.any():
                 break
-    mean, se = _moments(s1, s2, nrep, C)
-    return Estimate(mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=nrep * m)
+    mean, se, dof = acc.result(neighbour_sum)
+    return Estimate(
+        mean=mean,
+        std_error=se,
+        samples_per_photosite=n,
+        replicates=R,
+        samples_used=acc.k * m,
+        dof=dof,
+    )
 
 
-def _moments(
-    s1: np.ndarray, s2: np.ndarray, nrep: np.ndarray, C: int, block: int = 2**18
-) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and standard error from the sums of replicate means, computed in place in ``s1`` (→ mean) and
-    ``s2`` (→ std error), block by block: this runs once over the whole sensor, and every fresh full-size
-    temporary would cost a first touch of its memory.  Photosites with fewer than two replicates get NaN."""
-    k = nrep if C == 1 else nrep[:, None]
+class _Moments:
+    """Running per-photosite moments, numerically stable (no E[x²] − E[x]² cancellation).
+
+    Per photosite: ``shift``, its first sample value (every later value is stored relative to it: the
+    shifted-data algorithm, so a large common offset cancels exactly, by Sterbenz's lemma, before any
+    sum is formed, and constant data give exact zeros); k, the replicate means seen so far; ``dmean``, their
+    mean relative to ``shift``; ``m2``, Σ(x_r − mean)² over them; ``ssw``, Σ over every sample of
+    (f − its replicate's mean)².  A batch of R replicate means is merged with the running moments by Chan,
+    Golub & LeVeque's (1983) pairwise update M2 ← M2 + M2_b + δ²·k·R/(k + R), δ = mean_b − mean, which is
+    Welford's update for R = 1.  The sample sum of squares about the photosite mean is ssw + m·m2.
+    """
+
+    def __init__(self, count, shape, m):
+        self.m = m
+        self.k = np.zeros(count, dtype=np.int64)
+        self.shift = np.zeros(shape)
+        self.dmean = np.zeros(shape)
+        self.m2 = np.zeros(shape)
+        self.ssw = np.zeros(shape)
+
+    def add(self, where, vals):
+        k0 = self.k[where]
+        first = not k0.any()
+        if first:
+            shift = vals[:, 0, 0].copy()
+            self.shift[where] = shift
+        else:
+            shift = self.shift[where]
+        d = vals - shift[:, None, None]  # (k, R, m[, C]) relative to the photosite's first value
+        rep = d.mean(axis=2)  # replicate means (relative)
+        R = rep.shape[1]
+        bmean = rep.mean(axis=1)
+        c = rep - bmean[:, None]
+        bm2 = np.einsum("kr...,kr...->k...", c, c)
+        if self.m > 1:
+            d -= rep[:, :, None]
+            bssw = np.einsum("krm...,krm...->k...", d, d)
+        else:
+            bssw = 0.0
+        if first:
+            self.dmean[where] = bmean
+            self.m2[where] = bm2
+            self.ssw[where] = bssw
+        else:
+            kk = k0 if rep.ndim == 2 else k0[:, None]
+            delta = bmean - self.dmean[where]
+            tot = kk + R
+            self.dmean[where] += delta * (R / tot)
+            self.m2[where] += bm2 + delta * delta * (kk * R / tot)
+            self.ssw[where] += bssw
+        self.k[where] += R
+
+    def result(self, neighbour_sum=None):
+        return pooled_error(self.shift + self.dmean, self.m2, self.ssw, self.k, self.m, neighbour_sum)
+
+
+def pooled_error(mean, m2, ssw, k, m, neighbour_sum=None):
+    """Standard error and degrees of freedom of each photosite's mean from its running moments.
+
+    Returns ``(mean, std_error, dof)``.  Let S_i = m2_i/(k_i − 1), the variance of one replicate mean
+    (unbiased from k_i independent replicates), and s_i² = (ssw_i + m·m2_i)/(N_i − 1) the variance of the
+    N_i = k_i·m samples themselves.  Without ``neighbour_sum``, std_error² = S_i/k_i with k_i − 1 degrees of
+    freedom (the classic replicate estimate).  With it, the replicate variances of the neighbourhood N(i)
+    are pooled, weighted by their sample variances:
+
+        S̄_i = Σ_j s_j² S_j / Σ_j s_j²,   std_error_i² = max(S̄_i / k_i, s_i² / N_i³),
+
+    with ν_i = (Σ_j s_j²)² / Σ_j s_j⁴/(k_j − 1) degrees of freedom (Kish's effective number of pooled
+    estimates times their k − 1, the Satterthwaite count for estimates of equal variance).  Where no sample
+    in N(i) varied, std_error_i² = S_i/k_i = 0.  Where none of photosite i's own samples varied but its
+    neighbours' did (an edge sliver its samples all missed, or a plateau beside an edge), std_error_i is
+    at most 3·s̄_i/N_i, s̄_i² = Σ_j s_j⁴/Σ_j s_j²: by the rule of three (Hanley & Lippman-Hand 1983, JAMA
+    249(13)) a region that N uniform samples all missed covers under 3/N of the photosite at 95 %, and
+    2·s̄ approximates the jump of a two-level edge.  The floor s_i/N_i^{3/2} — the error of a linear integrand of
+    the same sample spread under the best (N-strata, one-dimensional) stratification any sampler here reaches
+    — keeps a photosite whose samples varied from ever reporting std_error 0.  Photosites with k_i < 2 get
+    NaN (no error estimate).  See :func:`integrate_function` for why and the references.
+    """
+    C = 1 if mean.ndim == 1 else mean.shape[1]
+    kk = (k if C == 1 else k[:, None]).astype(np.float64)
+    ntot = kk * m
     with np.errstate(invalid="ignore", divide="ignore"):
-        for i in range(0, s1.shape[0], block):
-            m, q, kk = s1[i : i + block], s2[i : i + block], k[i : i + block]
-            m /= kk  # mean of the replicate means
-            q /= kk  # mean of their squares
-            q -= m * m
-            np.maximum(q, 0.0, out=q)  # population variance of the replicate means
-            q /= kk - 1  # variance of the mean: Σ(x − x̄)²/(k(k − 1))
-            np.sqrt(q, out=q)
-    if np.any(nrep < 2):
-        s2[nrep < 2] = np.nan
-    return s1, s2
+        S = m2 / (kk - 1.0)
+        s2 = (ssw + m * m2) / (ntot - 1.0)
+        S = np.where(kk >= 2, S, 0.0)
+        s2 = np.where(ntot >= 2, s2, 0.0)
+        if neighbour_sum is None:
+            var = S / kk
+            dof = np.broadcast_to(kk - 1.0, mean.shape).astype(np.float64)
+        else:
+            wsum = neighbour_sum(s2)
+            wS = neighbour_sum(s2 * S)
+            w2 = neighbour_sum(s2 * s2 / np.maximum(kk - 1.0, 1.0))
+            pooled = np.where(wsum > 0, wS / wsum, S)
+            dof = np.where(wsum > 0, wsum * wsum / w2, kk - 1.0)
+            var = pooled / kk
+            # a photosite none of whose N samples varied: whatever differs there covers a fraction < 3/N of
+            # it (95 %, the rule of three), so its error is below ≈ (3/N)·2·s̄ (s̄: the neighbourhood's
+            # weighted sample std, 2s̄ ≈ the jump of a two-level edge); take that as ±2 std_error
+            quiet = (s2 == 0) & (wsum > 0)
+            if np.any(quiet):
+                sbar2 = neighbour_sum(s2 * s2) / np.where(wsum > 0, wsum, 1.0)
+                var = np.where(quiet, np.minimum(var, 9.0 * sbar2 / (ntot * ntot)), var)
+        var = np.maximum(var, s2 / (ntot * ntot * ntot))
+        se = np.sqrt(var)
+    bad = kk < 2
+    if np.any(bad):
+        se = np.where(bad, np.nan, se)
+        dof = np.where(bad, np.nan, dof)
+    return mean, se, dof
 
 
 def aperture_integrand(scene: Scene, photosites: Photosites) -> Integrand:
@@ -226,8 +349,12 @@ def integrate(
     seed: int,
     tile_samples: int = 2**19,
     workers: int = 2,
+    neighbour_sum=None,
 ) -> Estimate:
-    """Aperture-weighted mean radiance per photosite (area dimension only)."""
+    """Aperture-weighted mean radiance per photosite (area dimension only).
+
+    ``neighbour_sum`` as in :func:`integrate_function`: None (default here) gives each photosite's own
+    replicate error (Student t with R − 1 dof); the request path pools neighbourhoods."""
     return integrate_function(
         aperture_integrand(scene, photosites),
         photosites.count,
@@ -239,4 +366,5 @@ def integrate(
         channels=int(getattr(scene, "channels", 1)),
         tile_samples=tile_samples,
         workers=workers,
+        neighbour_sum=neighbour_sum,
     )
