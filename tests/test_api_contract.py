@@ -144,7 +144,12 @@ def test_uniform_filtered_radiance_is_exact_for_every_sampler(client, capture_bo
     mean = np.array(data["mean"])
     assert mean.shape == (12, 20)
     assert np.all(mean == 2.5)
-    assert np.all(np.array(data["std_error"], dtype=float) == 0.0)
+    if sampler == "grid":  # deterministic: no statistical error, null with the reason in the plan
+        assert all(v is None for row in data["std_error"] for v in row)
+        assert "no error estimate" in data["plan"]["error_model"]
+        assert data["estimated_rmse"] is None
+    else:
+        assert np.all(np.array(data["std_error"], dtype=float) == 0.0)
     assert data["plan"]["sampler"] == sampler
 
 

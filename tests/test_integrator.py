@@ -6,6 +6,7 @@ from exact import fresnel_box_mean_sin, grey_photons, pixel_boxes
 from scipy import stats
 
 from service import app as engine
+from service.engine.errors import InputError
 from service.engine.integrator import integrate, integrate_function
 from service.engine.limits import Limits
 from service.engine.photosites import BoxAperture, GridPhotosites
@@ -44,7 +45,9 @@ def test_uniform_scene_is_exact_for_every_sampler(sampler, spp):
     r = _capture({"kind": "uniform", "radiance": 2.5}, sampler=sampler, spp=spp, rows=5, columns=7)
     assert r.mean.shape == (5, 7)
     np.testing.assert_array_equal(r.mean, 2.5)
-    if r.plan["replicates"] > 1:
+    if sampler == "grid":
+        assert np.all(np.isnan(r.std_error))  # deterministic: no statistical error (null), see the plan
+    elif r.plan["replicates"] > 1:
         np.testing.assert_array_equal(r.std_error, 0.0)
     else:
         assert np.all(np.isnan(r.std_error))  # one replicate: no error estimate, reported as null
@@ -282,3 +285,27 @@ def test_running_moments_merge_rounds_stably():
     ref = np.sqrt((((rep - rep.mean(axis=1, keepdims=True)) ** 2).sum(axis=1) / 11 / 12).astype(np.float64))
     np.testing.assert_allclose(se, ref, rtol=1e-9)
     np.testing.assert_array_equal(dof, 11.0)
+
+
+def test_grid_sampler_reports_no_error_and_refuses_adaptive_stopping():
+    """The grid's interleaved sub-grid spread is not a statistical error (the grid is the same every run): the
+    error is null, the plan says why, and target_rel_error (which needs an error) is refused."""
+    scene = {"kind": "zone_plate", "k": 3e9}
+    r = _capture(scene, sampler="grid", spp=16, rows=8, columns=8)
+    assert np.all(np.isnan(r.std_error)) and r.estimated_rmse is None
+    assert r.plan["error_degrees_of_freedom"] is None
+    assert "deterministic" in r.plan["error_model"] or "same in every photosite" in r.plan["error_model"]
+    with pytest.raises(InputError) as exc:
+        engine.capture(
+            {
+                "scene": scene,
+                "sensor": {"kind": "ccd", "rows": 4, "columns": 4, "pitch_m": 5e-6},
+                "sampling": {
+                    "sampler": "grid",
+                    "samples_per_pixel": 16,
+                    "method": "monte_carlo",
+                    "target_rel_error": 0.01,
+                },
+            }
+        )
+    assert exc.value.field == "sampling.target_rel_error"

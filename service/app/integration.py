@@ -84,8 +84,9 @@ def _error_model(sampler, n, r, plan_dims, pooled: bool = True):
         return "every dimension exact or dropped: exact to floating-point rounding; std_error is 0"
     if sampler.deterministic:
         return (
-            f"spread of {r} interleaved sub-grid means / sqrt({r}); the grid is deterministic, so this "
-            "indicates discretisation error but is not a statistical error"
+            "grid: no error estimate (std_error is null). The grid's points are the same in every photosite and "
+            "every run, so its error is a fixed (aliasing) bias that no spread of its points measures; use a "
+            "randomised sampler for a standard error"
         )
     if r < 2:
         return "one replicate: no error estimate (std_error is NaN / null)"
@@ -144,6 +145,11 @@ def integrate_plan(
         n = sampling.samples_per_pixel
         r = sampling.replicates or sampler.default_replicates(n)
     adaptive = sampling.target_rel_error is not None and iplan.dims > 0
+    if adaptive and sampler.deterministic:
+        raise InputError(
+            "sampling.target_rel_error",
+            "the grid sampler has no statistical error to stop on (it is deterministic); use a randomised sampler",
+        )
     rounds = max(1, sampling.max_samples_per_pixel // n) if adaptive else 1
     integrand = make_integrand(scene, sites, optics, shutter, responses, iplan, output_matrix=output_matrix)
     pooled = iplan.dims > 0 and not sampler.deterministic
@@ -169,6 +175,9 @@ def integrate_plan(
     if iplan.dims == 0:
         est.std_error = np.zeros_like(est.mean)
         est.samples_used = np.zeros(sites.count, dtype=np.int64)
+        est.dof = None
+    elif sampler.deterministic:
+        est.std_error = np.full_like(est.mean, np.nan)  # no statistical error: see _error_model
         est.dof = None
     return est, {
         "n": n,
