@@ -4,8 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from exact import grey_photons
 from scipy.constants import c as C_LIGHT
 from scipy.constants import h as H_PLANCK
+from scipy.integrate import quad
 
 from service import app as engine
 from service.engine.imaging import AiryPSF
@@ -152,6 +154,33 @@ def test_defocus_blur_is_the_geometric_blur_circle():
     expect = 2.0 * _disk_esf(x, blur / 2)
     np.testing.assert_allclose(r.mean[0], expect, atol=0.03)
     assert r.mean[0, 0] < 0.01 and r.mean[0, -1] > 1.99
+
+
+@pytest.mark.parametrize("n", [0.5, 1.0, 8.0])
+def test_pinhole_throughput_is_the_exact_projected_solid_angle(n):
+    """∫cos θ dω over the cone the pinhole disk subtends, by quadrature: 2π ∫₀^θmax cos θ sin θ dθ."""
+    f = 0.01
+    a = f / (2 * n)
+    exact, _ = quad(lambda t: 2 * math.pi * math.cos(t) * math.sin(t), 0.0, math.atan(a / f))
+    assert Pinhole(f, n, 2.0).throughput_sr == pytest.approx(exact, rel=1e-12)
+    if n == 0.5:
+        assert math.pi * a * a / f**2 == pytest.approx(2 * exact)  # the old small-aperture form: twice too large
+
+
+def test_pinhole_photons_of_a_uniform_field_match_the_radiometric_count():
+    sensor = {"kind": "ccd", "rows": 3, "columns": 3, "pitch_m": 5e-6, "fill_factor": 1.0}
+    sensor.update(quantum_efficiency=1.0, wavelength_range_nm=[450.0, 650.0])
+    r = engine.capture(
+        {
+            "scene": {"kind": "uniform", "radiance": 0.03},
+            "sensor": sensor,
+            "optics": {"kind": "pinhole", "focal_length_m": 1.0, "f_number": 0.5, "scene_distance_m": 1.0},
+            "output_quantity": "photons",
+            "exposure_s": 0.004,
+        }
+    )
+    expected = grey_photons(0.03, 5e-6, 1.0, 0.5, 0.004, 450.0, 650.0)  # L·A·π/(1 + 4N²)·t·∫λ/(hc)
+    assert r.mean[1, 1] == pytest.approx(expected, rel=1e-9)
 
 
 def test_pinhole_maps_with_magnification_and_cos4():

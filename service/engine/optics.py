@@ -233,9 +233,11 @@ class Pinhole:
 
     @property
     def throughput_sr(self) -> float:
-        """On-axis throughput π a²/f² (sr), the infinitesimal-pupil limit."""
-        a = self.pupil_radius_m
-        return math.pi * a * a / self.focal_length_m**2
+        """On-axis projected solid angle of the pinhole disk (radius a at distance f), exactly:
+        ∫ cos θ dω = π sin²θ_max = π a²/(f² + a²) = π/(1 + 4N²) sr, as for the thin lens.  (π a²/f² is its
+        small-aperture limit: twice too large at f/0.5.)"""
+        a, f = self.pupil_radius_m, self.focal_length_m
+        return math.pi * a * a / (f * f + a * a)
 
     @property
     def magnification(self) -> float:
