@@ -302,3 +302,24 @@ def test_degenerate_fields_are_refused_not_crashed(field):
         r = c.post(path, json=body)
         assert r.status_code == 422, (path, r.text)
         assert "field_deg" in r.text or r.json()["detail"][0]["field"].startswith("sensor")
+
+
+def test_mosaic_endpoint_default_body_works():
+    """{"kind": "retina"} (1° × 1° foveal field, many thousand cones) used to give 413: the default f_max
+    min(512, 2√N + 1) made N·(2 f_max + 1)² exceed max_spectrum_terms.  The default now fits the limit."""
+    from fastapi.testclient import TestClient
+
+    from api.app import create_app
+
+    app = create_app()
+    c = TestClient(app)
+    r = c.post("/v1/retina/mosaics", json={"kind": "retina"})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    n, f = body["count"], body["spectrum"]["f_max"]
+    assert n > 4000
+    assert n * (2 * f + 1) ** 2 <= app.state.limits.max_spectrum_terms
+    assert body["spectrum"]["radial_mean"][0] == pytest.approx(n)  # DC: |Σ 1|²/N = N
+    # an explicit f_max beyond the limit is still refused with 413, naming the field
+    big = c.post("/v1/retina/mosaics", json={"kind": "retina", "f_max": 4096})
+    assert big.status_code == 413

@@ -13,6 +13,7 @@ https://doi.org/10.1016/S0042-6989(00)00021-3
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -74,7 +75,8 @@ def mosaic_of(spec, limits: Limits, field: str = "sensor.field_deg") -> ConeMosa
 
 def mosaic(request, limits: Limits | None = None, output_format: str | None = None) -> MosaicResult:
     """The cone mosaic of a :class:`service.app.requests.MosaicRequest` (or a dict) and the periodogram of
-    its cone positions up to ``f_max`` cycles per mosaic extent (default min(512, ⌊2√N⌋ + 1)).
+    its cone positions up to ``f_max`` cycles per mosaic extent (default min(512, ⌊2√N⌋ + 1), lowered to fit
+    ``limits.max_spectrum_terms``).
 
     The expected cone count is checked against ``limits.max_cones`` before the mosaic is generated;
     ``output_format`` "json" also refuses mosaics whose cone table exceeds ``limits.max_json_values``
@@ -85,7 +87,13 @@ def mosaic(request, limits: Limits | None = None, output_format: str | None = No
     m = mosaic_of(req, limits, field="field_deg")
     if m.count == 0:
         raise InputError("field_deg", "the field holds no cones; make it larger")
-    f_max = req.f_max or min(512, int(2 * m.count**0.5) + 1)
+    if req.f_max is None:
+        # 4 × the mean-spacing Nyquist frequency, at most 512, lowered so the periodogram's N·(2·f_max + 1)²
+        # terms stay within the limit: the default must always be computable (it gave 413 above ~4000 cones)
+        fit = int((math.sqrt(limits.max_spectrum_terms / m.count) - 1.0) // 2)
+        f_max = max(1, min(512, int(2 * m.count**0.5) + 1, fit))
+    else:
+        f_max = req.f_max
     spectrum, extent_mm = mosaic_power_spectrum(m, f_max, limits=limits)
     if output_format == "json" and 4 * m.count > limits.max_json_values:
         raise LimitError("field_deg", f"{m.count} cones are too many for JSON; use format=png")
