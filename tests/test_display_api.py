@@ -194,6 +194,7 @@ def test_viewing_distance_gives_visual_angles(client, assert_ok):
             "display.primaries",
         ),
         ({"kind": "sample_and_hold", "black_level_cd_m2": 200}, IMG, "display"),
+        ({"kind": "sample_and_hold", "eotf": "pq", "peak_luminance_cd_m2": 20000}, IMG, "display.peak_luminance_cd_m2"),
         ({"kind": "filter", "filter": "hann"}, IMG, "display.filter"),
         ({"kind": "filter", "filter": "kaiser_sinc", "filter_params": {"beta": -1}}, IMG, "display.filter_params"),
         ({"kind": "sample_and_hold", "ambient": {"illuminant": "D99"}}, IMG, "display.ambient.illuminant"),
@@ -410,3 +411,15 @@ def test_time_varying_crt_capture_agrees_with_frame_average(client, assert_ok):
     ).json()
     m = np.array(short["mean"])
     assert m[0].mean() > 1e3 * m[-1].mean()  # τ = 0.2 ms: only the rows just scanned are lit
+
+
+def test_pq_peak_at_the_top_of_its_range_is_accepted_and_reaches_it(client):
+    """ST 2084 full white is 10 000 cd/m² (colour-science's eotf_ST2084(1)); a 10 000 cd/m² PQ display shows it."""
+    body = {
+        "image": {"values": [[[1.0, 1.0, 1.0]]], "dtype": "float"},
+        "display": {"kind": "sample_and_hold", "eotf": "pq", "peak_luminance_cd_m2": 10000},
+        "oversampling": 1,
+    }
+    r = client.post("/v1/displays", json=body)
+    assert r.status_code == 200, r.text
+    assert np.mean(r.json()["luminance"]) == pytest.approx(10000.0, rel=1e-6)

@@ -31,6 +31,9 @@ from service.engine.spectra import flat
 __all__ = ["display"]
 
 
+PQ_MAX_CD_M2 = 10000.0  # SMPTE ST 2084: L(V = 1)
+
+
 def display(request, limits: Limits | None = None, output_format: str | None = None) -> DisplayResult:
     """Simulate a displayed image on the oversampled output grid.
 
@@ -45,6 +48,14 @@ def display(request, limits: Limits | None = None, output_format: str | None = N
     t0 = time.perf_counter()
     limits = limits or get_settings()
     req = validated(DisplayRequest, request)
+    if req.display.eotf == "pq" and req.image.encoding != "linear" and req.display.peak_luminance_cd_m2 > PQ_MAX_CD_M2:
+        # SMPTE ST 2084 is absolute and ends at 10 000 cd/m² (V = 1): a brighter peak would need a code value
+        # above 1, and clipping at the peak would silently show full white at 10 000 cd/m²
+        raise InputError(
+            "display.peak_luminance_cd_m2",
+            f"{req.display.peak_luminance_cd_m2:g} cd/m² is above the PQ (SMPTE ST 2084) range, which ends at "
+            f"{PQ_MAX_CD_M2:g} cd/m²; lower the peak or use another eotf",
+        )
     code = image_code_values(req.image, limits)
     h, w = code.shape[:2]
     s, margin = req.oversampling, req.margin_pixels
