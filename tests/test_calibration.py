@@ -21,9 +21,11 @@ from exact import checkerboard_box_mean, half_plane_box_fraction, pixel_boxes
 from scipy import stats
 
 from service import app as engine
-from service.engine.integrator import integrate_function
-from service.engine.pooling import grid_neighbour_sum
+from service.engine.integrator import integrate, integrate_function
+from service.engine.photosites import BoxAperture, PointPhotosites
+from service.engine.pooling import grid_neighbour_sum, neighbour_sum_for
 from service.engine.samplers import SAMPLER_NAMES, make_sampler
+from service.engine.scenes import SlantedEdge
 
 RANDOMISED = [n for n in SAMPLER_NAMES if n != "grid"]
 PITCH = 5e-6
@@ -136,3 +138,29 @@ def test_varying_samples_never_give_a_zero_error(sampler):
     assert varied.any()
     assert np.all(est.std_error[varied] > 0)
     assert np.all(np.isfinite(est.dof[varied]))
+
+
+@pytest.mark.parametrize("spp", [16, 64])
+@pytest.mark.parametrize("sampler", RANDOMISED)
+def test_std_error_is_calibrated_on_a_mosaic_with_classes(sampler, spp):
+    """A hexagonal point set of box apertures with three randomly assigned classes (pooling over the 19
+    nearest same-class sites, a k-d tree), a near-horizontal edge (80°); exact answers by polygon clipping."""
+    i, j = np.meshgrid(np.arange(40), np.arange(24))
+    x = ((i + 0.5 * (j % 2)) * PITCH - 20 * PITCH).ravel()
+    y = (j * PITCH * math.sqrt(3) / 2 - 10 * PITCH).ravel()
+    cls = np.random.default_rng(0).integers(0, 3, x.size)
+    sites = PointPhotosites(x, y, BoxAperture(PITCH, PITCH), cls)
+    a, centre, low, high = math.radians(80.0), (3e-7, -2e-7), 0.5, 1.5
+    h = PITCH / 2
+    exact = low + (high - low) * half_plane_box_fraction(math.cos(a), -math.sin(a), *centre, x - h, x + h, y - h, y + h)
+    edge = (exact > low + 1e-9) & (exact < high - 1e-9)
+    scene = SlantedEdge(angle_deg=80.0, contrast=0.5, center_m=centre)
+    pool = neighbour_sum_for(sites)
+    s = make_sampler(sampler)
+    hits, promised = [], []
+    for seed in range(8):
+        e = integrate(scene, sites, s, spp, s.default_replicates(spp), seed, neighbour_sum=pool)
+        hits.append(np.abs(e.mean - exact)[edge] <= 2 * e.std_error[edge])
+        promised.append(2 * stats.t.cdf(2.0, e.dof[edge]) - 1)
+    cov, prom = np.mean(np.concatenate(hits)), np.mean(np.concatenate(promised))
+    assert cov == pytest.approx(prom, abs=0.05), (cov, prom)

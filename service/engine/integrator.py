@@ -200,7 +200,7 @@ def integrate_function(
             active = ~(err <= target_rel_error * np.maximum(ref, rel_floor))
             if not active.any():
                 break
-    mean, se, dof = acc.result(neighbour_sum)
+    mean, se, dof = acc.result(neighbour_sum, final=True)
     return Estimate(
         mean=mean,
         std_error=se,
@@ -229,45 +229,55 @@ class _Moments:
         self.shift = np.zeros(shape)
         self.dmean = np.zeros(shape)
         self.m2 = np.zeros(shape)
-        self.ssw = np.zeros(shape)
+        self.ssw = np.zeros(shape) if m > 1 else None  # one sample per replicate: no within spread
 
     def add(self, where, vals):
+        # sums by einsum: numpy's mean over a short axis (R = 4) is several times slower
         k0 = self.k[where]
         first = not k0.any()
+        shift = vals[:, 0, 0].copy() if first else self.shift[where]
         if first:
-            shift = vals[:, 0, 0].copy()
             self.shift[where] = shift
+        d = vals - (shift[:, None, None] if vals.ndim == 3 else shift[:, None, None, :])
+        R, m = vals.shape[1], vals.shape[2]
+        if m > 1:
+            rep = np.einsum("krm...->kr...", d)
+            rep *= 1.0 / m  # replicate means, relative to shift
         else:
-            shift = self.shift[where]
-        d = vals - shift[:, None, None]  # (k, R, m[, C]) relative to the photosite's first value
-        rep = d.mean(axis=2)  # replicate means (relative)
-        R = rep.shape[1]
-        bmean = rep.mean(axis=1)
+            rep = d[:, :, 0]
+        bmean = np.einsum("kr...->k...", rep)
+        bmean *= 1.0 / R
         c = rep - bmean[:, None]
         bm2 = np.einsum("kr...,kr...->k...", c, c)
-        if self.m > 1:
+        if m > 1:
             d -= rep[:, :, None]
             bssw = np.einsum("krm...,krm...->k...", d, d)
-        else:
-            bssw = 0.0
         if first:
             self.dmean[where] = bmean
             self.m2[where] = bm2
-            self.ssw[where] = bssw
+            if m > 1:
+                self.ssw[where] = bssw
         else:
             kk = k0 if rep.ndim == 2 else k0[:, None]
             delta = bmean - self.dmean[where]
             tot = kk + R
             self.dmean[where] += delta * (R / tot)
             self.m2[where] += bm2 + delta * delta * (kk * R / tot)
-            self.ssw[where] += bssw
+            if m > 1:
+                self.ssw[where] += bssw
         self.k[where] += R
 
-    def result(self, neighbour_sum=None):
-        return pooled_error(self.shift + self.dmean, self.m2, self.ssw, self.k, self.m, neighbour_sum)
+    def result(self, neighbour_sum=None, final: bool = False):
+        """(mean, std_error, dof).  ``final``: reuse the accumulators' memory for the outputs (no fresh
+        full-size arrays, whose first touch costs as much as the arithmetic); the moments are spent."""
+        if not final:
+            return pooled_error(self.shift + self.dmean, self.m2, self.ssw, self.k, self.m, neighbour_sum)
+        mean = self.dmean
+        mean += self.shift
+        return pooled_error(mean, self.m2, self.ssw, self.k, self.m, neighbour_sum, out=self.shift)
 
 
-def pooled_error(mean, m2, ssw, k, m, neighbour_sum=None):
+def pooled_error(mean, m2, ssw, k, m, neighbour_sum=None, out=None):
     """Standard error and degrees of freedom of each photosite's mean from its running moments.
 
     Returns ``(mean, std_error, dof)``.  Let S_i = m2_i/(k_i − 1), the variance of one replicate mean
@@ -290,37 +300,84 @@ def pooled_error(mean, m2, ssw, k, m, neighbour_sum=None):
     NaN (no error estimate).  See :func:`integrate_function` for why and the references.
     """
     C = 1 if mean.ndim == 1 else mean.shape[1]
-    kk = (k if C == 1 else k[:, None]).astype(np.float64)
+    count = mean.shape[0]
+    # k is the same everywhere unless adaptive: then a scalar, else a broadcastable array
+    if count and k.min() == k.max():
+        kk = float(k.flat[0])
+    else:
+        kk = (k if C == 1 else k[:, None]).astype(np.float64)
+    if neighbour_sum is None:
+        se, dof = _error_block(m2, ssw, kk, m, None)
+    else:
+        # blocks of photosites with the halo their neighbourhoods need (one block where the layout has none),
+        # so every temporary is block-sized and stays in cache
+        se = np.empty_like(m2) if out is None else out  # ``out``: a spare buffer of m2's shape
+        dof = np.empty_like(m2)
+        blocks = getattr(neighbour_sum, "blocks", None)
+        for halo, inner, local in blocks(count) if blocks else [(slice(0, count), slice(0, count), neighbour_sum)]:
+            kb = kk if np.ndim(kk) == 0 else kk[halo]
+            sb, db = _error_block(m2[halo], None if ssw is None else ssw[halo], kb, m, local)
+            out = slice(halo.start + inner.start, halo.start + inner.stop)
+            se[out] = sb[inner]
+            dof[out] = db[inner]
+    if np.any(np.asarray(kk) < 2):
+        bad = np.broadcast_to(np.asarray(kk) < 2, se.shape)
+        se[bad] = np.nan
+        dof[bad] = np.nan
+    return mean, se, dof
+
+
+def _error_block(m2, ssw, kk, m, neighbour_sum):
+    """(std_error, dof) of a block of photosites (see :func:`pooled_error`); fresh arrays, inputs untouched."""
     ntot = kk * m
     with np.errstate(invalid="ignore", divide="ignore"):
-        S = m2 / (kk - 1.0)
-        s2 = (ssw + m * m2) / (ntot - 1.0)
-        S = np.where(kk >= 2, S, 0.0)
-        s2 = np.where(ntot >= 2, s2, 0.0)
+        s2 = m2 * m if ssw is None else ssw + m * m2  # sample variance (× (N − 1))
+        s2 /= ntot - 1.0
+        S = m2 / (kk - 1.0)  # variance of one replicate mean
+        if np.ndim(kk) or kk < 2:
+            S[np.broadcast_to(np.asarray(kk) < 2, S.shape)] = 0.0
+            s2[np.broadcast_to(np.asarray(ntot) < 2, s2.shape)] = 0.0
         if neighbour_sum is None:
-            var = S / kk
-            dof = np.broadcast_to(kk - 1.0, mean.shape).astype(np.float64)
+            S /= kk
+            se = S
+            dof = np.empty_like(se)
+            dof[...] = kk - 1.0
+            floor = s2
         else:
             wsum = neighbour_sum(s2)
-            wS = neighbour_sum(s2 * S)
-            w2 = neighbour_sum(s2 * s2 / np.maximum(kk - 1.0, 1.0))
-            pooled = np.where(wsum > 0, wS / wsum, S)
-            dof = np.where(wsum > 0, wsum * wsum / w2, kk - 1.0)
-            var = pooled / kk
+            t = s2 * S
+            se = neighbour_sum(t)  # Σ w S, then the pooled S̄, then the variance, then std_error
+            has = wsum > 0
+            np.divide(se, wsum, out=se, where=has)
+            np.copyto(se, S, where=~has)
+            del S
+            se /= kk
+            np.multiply(s2, s2, out=t)
+            q = neighbour_sum(t)  # Σ s⁴: the dof (uniform k) and the quiet cap
+            if np.ndim(kk):  # adaptive: per-photosite k − 1 in the dof
+                t /= np.maximum(kk - 1.0, 1.0)
+                w2 = neighbour_sum(t)
+            else:
+                w2 = q / max(kk - 1.0, 1.0)
+            dof = wsum * wsum
+            np.divide(dof, w2, out=dof, where=has)
+            np.copyto(dof, np.broadcast_to(kk - 1.0, dof.shape), where=~has)
+            del w2
             # a photosite none of whose N samples varied: whatever differs there covers a fraction < 3/N of
             # it (95 %, the rule of three), so its error is below ≈ (3/N)·2·s̄ (s̄: the neighbourhood's
             # weighted sample std, 2s̄ ≈ the jump of a two-level edge); take that as ±2 std_error
-            quiet = (s2 == 0) & (wsum > 0)
+            quiet = has & (s2 == 0)
             if np.any(quiet):
-                sbar2 = neighbour_sum(s2 * s2) / np.where(wsum > 0, wsum, 1.0)
-                var = np.where(quiet, np.minimum(var, 9.0 * sbar2 / (ntot * ntot)), var)
-        var = np.maximum(var, s2 / (ntot * ntot * ntot))
-        se = np.sqrt(var)
-    bad = kk < 2
-    if np.any(bad):
-        se = np.where(bad, np.nan, se)
-        dof = np.where(bad, np.nan, dof)
-    return mean, se, dof
+                np.divide(q, wsum, out=q, where=has)  # s̄²
+                q *= 9.0 / (ntot * ntot)
+                np.minimum(se, q, out=se, where=quiet)
+            del q, wsum, has, quiet
+            floor = t
+            np.copyto(floor, s2)
+        floor /= ntot * ntot * ntot
+        np.maximum(se, floor, out=se)
+        np.sqrt(se, out=se)
+    return se, dof
 
 
 def aperture_integrand(scene: Scene, photosites: Photosites) -> Integrand:

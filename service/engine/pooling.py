@@ -17,6 +17,7 @@ Sums of non-negative values are formed by plain additions, so a neighbourhood of
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import correlate1d
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
@@ -25,36 +26,55 @@ POINT_NEIGHBOURS = 19  # the site and two hexagonal rings
 
 
 def _box_sum_2d(a: np.ndarray, radius: int) -> np.ndarray:
-    """Sum of a (rows, cols, ...) array over (2·radius + 1)² blocks, zero outside (separable, by additions)."""
-    rows, cols = a.shape[:2]
-    pad = [(radius, radius), (radius, radius)] + [(0, 0)] * (a.ndim - 2)
-    p = np.pad(a, pad)
-    w = 2 * radius + 1
-    t = p[:, 0:cols].copy()
-    for k in range(1, w):
-        t += p[:, k : k + cols]
-    out = t[0:rows].copy()
-    for k in range(1, w):
-        out += t[k : k + rows]
-    return out
+    """Sum of a (rows, cols, ...) array over (2·radius + 1)² blocks, zero outside: two 1-D correlations with
+    ones (each output a direct sum of its 2·radius + 1 inputs, so zeros stay exactly zero)."""
+    w = np.ones(2 * radius + 1)
+    out = correlate1d(a, w, axis=0, mode="constant", cval=0.0)
+    return correlate1d(out, w, axis=1, mode="constant", cval=0.0, output=out)
+
+
+class GridNeighbourSum:
+    """Neighbour sum over (2·radius + 1)² same-class blocks of a rows × columns grid whose spectral classes
+    repeat with ``period`` (rows_period, cols_period).  Callable on a whole (count[, C]) array; ``blocks``
+    yields row blocks with their halo, and a callable for each halo block, for block-wise use."""
+
+    def __init__(self, rows: int, columns: int, period=(1, 1), radius: int = GRID_RADIUS, block_rows: int = 64):
+        self.rows, self.columns = int(rows), int(columns)
+        self.pr, self.pc = int(period[0]), int(period[1])
+        self.radius = int(radius)
+        self.block_rows = max(1, int(block_rows))
+
+    def _sum_rows(self, a: np.ndarray, row0: int) -> np.ndarray:
+        """Sums over the rows of ``a`` (flat, starting at grid row ``row0``), zero beyond them."""
+        nrows = a.shape[0] // self.columns
+        img = np.asarray(a, dtype=np.float64).reshape((nrows, self.columns) + a.shape[1:])
+        if self.pr == 1 and self.pc == 1:
+            return _box_sum_2d(img, self.radius).reshape(a.shape)
+        out = np.empty_like(img)
+        for r0 in range(self.pr):
+            rs = (r0 - row0) % self.pr  # local row of the first grid row of this class phase
+            for c0 in range(self.pc):
+                out[rs :: self.pr, c0 :: self.pc] = _box_sum_2d(img[rs :: self.pr, c0 :: self.pc], self.radius)
+        return out.reshape(a.shape)
+
+    def __call__(self, a: np.ndarray) -> np.ndarray:
+        return self._sum_rows(a, 0)
+
+    def blocks(self, count: int):
+        """(halo, inner, local sum): ``halo`` a flat slice of photosites, ``inner`` the slice of it whose
+        sums are complete, ``local`` the neighbour sum of an array over the halo's photosites."""
+        h = self.radius * self.pr
+        for r0 in range(0, self.rows, self.block_rows):
+            r1 = min(self.rows, r0 + self.block_rows)
+            h0, h1 = max(0, r0 - h), min(self.rows, r1 + h)
+            halo = slice(h0 * self.columns, h1 * self.columns)
+            inner = slice((r0 - h0) * self.columns, (r1 - h0) * self.columns)
+            yield halo, inner, (lambda a, _h0=h0: self._sum_rows(a, _h0))
 
 
 def grid_neighbour_sum(rows: int, columns: int, period: tuple[int, int] = (1, 1), radius: int = GRID_RADIUS):
-    """Neighbour sum over (2·radius + 1)² same-class blocks of a rows × columns grid whose spectral classes
-    repeat with ``period`` (rows_period, cols_period)."""
-    pr, pc = (int(period[0]), int(period[1]))
-
-    def neighbour_sum(a: np.ndarray) -> np.ndarray:
-        img = np.asarray(a, dtype=np.float64).reshape((rows, columns) + a.shape[1:])
-        if pr == 1 and pc == 1:
-            return _box_sum_2d(img, radius).reshape(a.shape)
-        out = np.empty_like(img)
-        for r0 in range(pr):
-            for c0 in range(pc):
-                out[r0::pr, c0::pc] = _box_sum_2d(img[r0::pr, c0::pc], radius)
-        return out.reshape(a.shape)
-
-    return neighbour_sum
+    """The :class:`GridNeighbourSum` of a rows × columns grid."""
+    return GridNeighbourSum(rows, columns, period, radius)
 
 
 def point_neighbour_sum(x_m, y_m, classes=None, k: int = POINT_NEIGHBOURS):
