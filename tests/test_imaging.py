@@ -478,3 +478,51 @@ def test_ten_thousand_photosites_on_a_side(rows, columns):
     )
     assert r.mean.shape == (rows, columns)
     assert rmse_against(r) < 5 * r.estimated_rmse
+
+
+def _line_mtf(nu, band, spp=256, seed=0):
+    """Modulation of a 550 nm line grating imaged by an f = 10 mm, f/8 thin lens focused at 1 m (working
+    f-number N_w = s_i/(2a)), at ν × the diffraction cutoff 1/(λ N_w) on the sensor, fitted by least squares
+    over 8 rows of 12 pixels per period and divided by the pixels' box MTF sinc(p·f)."""
+    f, n, d, lam = 0.01, 8.0, 1.0, 550.0
+    si = 1 / (1 / f - 1 / d)
+    fs = nu / (lam * 1e-9 * si / f * n)
+    pitch, cols = 1 / fs / 12, 120
+    line = {"kind": "table", "lines": [{"wavelength_nm": lam, "radiance_w_sr_m2": 1.0}]}
+    r = engine.capture(
+        {
+            "scene": {
+                "kind": "grating",
+                "frequency_cycles_per_m": fs * si / d,
+                "amplitude": 0.5,
+                "offset": 0.5,
+                "spectrum": line,
+            },
+            "sensor": {"kind": "ccd", "rows": 8, "columns": cols, "pitch_m": pitch, "wavelength_range_nm": list(band)},
+            "optics": {
+                "kind": "thin_lens",
+                "focal_length_m": f,
+                "f_number": n,
+                "focus_distance_m": d,
+                "scene_distance_m": d,
+                "diffraction": True,
+            },
+            "sampling": {"sampler": "owen_sobol", "samples_per_pixel": spp, "seed": seed, "method": "monte_carlo"},
+        }
+    )
+    x = (np.arange(cols) - (cols - 1) / 2) * pitch
+    a = np.stack([np.ones(cols), np.cos(2 * np.pi * fs * x), np.sin(2 * np.pi * fs * x)], axis=1)
+    c = np.linalg.lstsq(a, r.mean.mean(axis=0), rcond=None)[0]
+    return math.hypot(c[1], c[2]) / c[0] / np.sinc(pitch * fs)
+
+
+@pytest.mark.parametrize("band", [(380.0, 560.0), (400.0, 700.0), (545.0, 555.0)])
+def test_a_spectral_line_is_diffracted_at_its_own_wavelength(band):
+    """Before: the Airy PSF's λ was drawn ∝ Q(λ)·λ over the sensor band and the line added whatever that λ,
+    so shorter wavelengths of the band passed the 550 nm cutoff (MTF 0.026 there over 400–700 nm)."""
+    assert _line_mtf(1.0, band) < 0.006  # the incoherent MTF of a circular pupil is 0 from the cutoff on
+    # half the cutoff: (2/π)(acos ν − ν√(1 − ν²)) = 0.391 for the full Airy pattern; the PSF is truncated at
+    # v = 80 (encircled energy 0.992), which moves it by under 0.005
+    nu = 0.5
+    airy = 2 / math.pi * (math.acos(nu) - nu * math.sqrt(1 - nu * nu))
+    assert _line_mtf(nu, band) == pytest.approx(airy, abs=0.006)

@@ -100,6 +100,22 @@ def spectral_weights(responses: Sequence[Spectrum], basis: Sequence[Spectrum] | 
     return W, WL
 
 
+def line_weights(responses: Sequence[Spectrum], basis: Sequence[Spectrum] | None) -> tuple[np.ndarray, np.ndarray]:
+    """The line part of :func:`spectral_weights` split by wavelength: (λ_j (J,), WLJ[j, c, k]) with
+    Σ_j WLJ[j] = WL, WLJ[j, c, k] = Σ_{lines of B_k at λ_j} weight·Q_c(λ_j)·λ_j / ∫Q_c λ dλ."""
+    if basis is None:
+        return np.zeros(0), np.zeros((0, len(responses), 1))
+    lams = sorted({float(wl) for b in basis for wl, _ in b.lines})
+    out = np.zeros((len(lams), len(responses), len(basis)))
+    for c, q in enumerate(responses):
+        norm = integrate_product(q, photon=True)
+        for k, b in enumerate(basis):
+            for wl, wt in b.lines:
+                one = Spectrum(np.zeros(0), np.zeros(0), ((wl, wt),))
+                out[lams.index(float(wl)), c, k] += integrate_product(q, one, photon=True) / norm
+    return np.asarray(lams), out
+
+
 class WavelengthSampler:
     """Draw λ ∝ Q_c(λ)·λ for each class from a tabulated inverse CDF (0.25-nm grid)."""
 
@@ -370,6 +386,10 @@ def make_integrand(
         return make_ray_integrand(scene, photosites, optics, responses, plan)
     basis = spectral_basis(scene)
     W, WL = spectral_weights(responses, basis)
+    # with a wavelength-dependent PSF every spectral line is imaged with the PSF at its own wavelength
+    # (not at the continuum's sampled λ): the line terms get their own sample positions below
+    line_lams, WLJ = line_weights(responses, basis) if plan.diffraction else (np.zeros(0), None)
+    split_lines = line_lams.size > 0
     if output_matrix is not None and plan.status["wavelength"] == "sampled":
         raise ValueError("an output matrix needs the wavelength integral in closed form")
     wl_sampler = WavelengthSampler(responses) if plan.status["wavelength"] == "sampled" else None
@@ -394,10 +414,12 @@ def make_integrand(
                 return out
             out = np.einsum("krmK,kK->krm", rad, w)
             return out
-        # sampled λ: continuous basis value at λ plus exact line weights
+        # sampled λ: continuous basis value at λ plus exact line weights (the lines apart where split_lines)
         if basis is None:
             return rad
-        vals = np.stack([b(lam) for b in basis], axis=-1) + WL[cls][:, None, None, :]
+        vals = np.stack([b(lam) for b in basis], axis=-1)
+        if not split_lines:
+            vals = vals + WL[cls][:, None, None, :]
         if rad.ndim == 3:
             out = rad * vals[..., 0]
             return out
@@ -440,28 +462,51 @@ def make_integrand(
             assert wl_sampler is not None  # a "wavelength" column exists only while it is sampled
             lam = wl_sampler.sample(u[..., plan.columns["wavelength"]][..., 0], cls)
         ud = u[..., plan.columns["direction"]] if "direction" in plan.columns else None
+        du: np.ndarray | None = None
         if plan.diffraction:
             assert plan.psf is not None and ud is not None  # diffraction samples the PSF's two columns
             du = ud[..., -2:]
-            ox, oy = plan.psf.offsets(du[..., 0], du[..., 1], lam, optics.airy_f_number())
-            xs = xs + ox
-            ys = ys + oy
             ud = ud[..., :-2] if ud.shape[-1] > 2 else None
-        w: np.ndarray | None
-        if isinstance(optics, ThinLens) and plan.direction_closed_form:
-            qx, qy = xs * optics.magnification, ys * optics.magnification
-            h = np.hypot(xs, ys)
-            w = disk_irradiance_factor(h, optics.image_distance_m, optics.pupil_radius_m) / optics.throughput_sr
-        elif isinstance(optics, ThinLens):
-            qx, qy, w = optics.map(xs, ys, ud)
-        else:
-            qx, qy, w = optics.map(xs, ys)
+
+        def to_scene(xs: np.ndarray, ys: np.ndarray, lam_psf) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+            """Sensor points (after the PSF offset at ``lam_psf``) → scene points and optics weight."""
+            if du is not None:
+                assert plan.psf is not None
+                ox, oy = plan.psf.offsets(du[..., 0], du[..., 1], lam_psf, optics.airy_f_number())
+                xs = xs + ox
+                ys = ys + oy
+            if isinstance(optics, ThinLens) and plan.direction_closed_form:
+                h = np.hypot(xs, ys)
+                w = disk_irradiance_factor(h, optics.image_distance_m, optics.pupil_radius_m) / optics.throughput_sr
+                return xs * optics.magnification, ys * optics.magnification, w
+            if isinstance(optics, ThinLens):
+                return optics.map(xs, ys, ud)
+            return optics.map(xs, ys)
+
         t = None
         if "time" in plan.columns:
             rows = photosites.rows_at(idx)[:, None, None]
             t = shutter.sample(u[..., plan.columns["time"]][..., 0], rows)
-        rad = scene.radiance(qx, qy, t) if flick is None else flick.base.radiance(qx, qy, None)
-        val = spectral(np.asarray(rad, dtype=np.float64), cls, lam)
+
+        def radiance_at(qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+            rad = scene.radiance(qx, qy, t) if flick is None else flick.base.radiance(qx, qy, None)
+            return np.asarray(rad, dtype=np.float64)
+
+        w: np.ndarray | None
+        qx, qy, w = to_scene(xs, ys, lam)
+        val = spectral(radiance_at(qx, qy), cls, lam)
+        if split_lines:
+            # each line j: the same aperture, pupil and PSF samples, the PSF scaled to λ_j
+            assert WLJ is not None
+            if w is not None:
+                val = val * (w if val.ndim == 3 else w[..., None])
+                w = None
+            for j, lam_j in enumerate(line_lams):
+                qxj, qyj, wj = to_scene(xs, ys, lam_j)
+                rj = radiance_at(qxj, qyj)
+                wl = WLJ[j][cls]  # (k, K)
+                lv = rj * wl[:, 0][:, None, None] if rj.ndim == 3 else np.einsum("krmK,kK->krm", rj, wl)
+                val = val + (lv if wj is None else lv * wj)
         if flick is not None:
             rows = photosites.rows_at(idx)
             fac = flicker_exposure_factor(
