@@ -1,5 +1,9 @@
 """Seeded captures and displays keep their bytes: SHA-256 of the JSON (timings removed), EXR and PNG
-outputs, pinned before the code was reorganised into layers.  A change that alters these must say so."""
+outputs, pinned before the code was reorganised into layers.  A change that alters these must say so.
+
+Re-pinned once (issue 12): the sample streams are unchanged, but std_error is now pooled over neighbourhoods
+(new values in JSON and EXR), the plan gained error_degrees_of_freedom and a new error_model text (JSON),
+and the stable shifted-data accumulation rounds the means differently (≤ 3·10⁻¹⁴ relative).  PNGs unchanged."""
 
 from __future__ import annotations
 
@@ -56,23 +60,23 @@ REQUESTS = {
 
 PINNED = {
     "ccd_zone_plate": {
-        "json": "e0c8451ced9732c060c610981a03dfbab74a6e512496b5901f7917e8eecfb065",
-        "exr": "85b2b715725735d8ab6b9cc1ed90e0179c34f8732041fa9eb40d97f10b89fe07",
+        "json": "fb4d72e7b54fcb5ecd9cd50dd5662df10aca730b1b5da65450827496130b187a",
+        "exr": "528c45ace468b803993757e2994701eb748db3de50eb61e939cb043eb3ef51eb",
         "png": "0a0c90f9632cd9955def9a9608028d8850f282f16ab03db69d822dba1e8b5c2a",
     },
     "ccd_edge_dn": {
-        "json": "534555f6a51ef39b3eb1911e0906e189e011da327c84144b341a643a69dd49cf",
-        "exr": "b361f14b6f7bdef9d3cfb46d203430e3838ceeaefa6ec88a46a2bf6f78a0b253",
+        "json": "f59a6b16047b2ea1aea5b4ae2196a13b5ed8c6e091f60bb308424db84e1eb77d",
+        "exr": "89ae5940a59f296bde93563d614ccb5dda8087b477e21a04b1abdfcfc3c20b85",
         "png": "0c8edd72f1eca2ca66e7b8cf5c1f9ea5c84088fe6f05694404f3326183478cb0",
     },
     "retina": {
-        "json": "1d13aef0b065956a5b610b8892ea6962e85bba7d838f269cbd6fb485ab9a7e09",
-        "exr": "c572473e37c9ee05c59f80dc19a24568d258220da15c3707e9d6dcb5ed7bddc0",
+        "json": "cdf742abbc4e8a41e3572a1aee511d7281f15dc4e9d84229cde9d2bcd4dffa24",
+        "exr": "ad18e4d80b18c1c7648b0e1e72782c157940cdf84a0e4adee26da1901a1ee719",
         "png": "448a72193c71a86cd03b22039cd8e9168f250978954ba86d3cb07114601d7167",
     },
     "display_crt": {
-        "json": "36e0747e77e550326216a2d404e6dc3f0dde730a72f6f1d2e4b30fef158c1c20",
-        "exr": "54eb4bad50075643dbb013506fab3313ec948b1f0534c572ea70072c663e42a8",
+        "json": "2ed429da0323b35e3f8a2c4fbe12b6da62b9962ea34a3997c26aec690f2432c5",
+        "exr": "3f67be2651f217c98550ddb3696482fcb7483b77a80c1349bea0b63d34b043bb",
         "png": "27b003cfc21b88e9e1811eb0557c083aacd53062a459560e821b13763ff19236",
     },
 }
