@@ -279,7 +279,7 @@ class CameraSpec(Spec):
 
 # ---------------------------------------------------------------- optics and shutter
 class PinholeOptics(Spec):
-    """A pinhole camera: one ray per sensor point, throughput πa²/f²·cos⁴θ."""
+    """A pinhole camera: one ray per sensor point, throughput πa²/(f² + a²)·cos⁴θ (exact projected solid angle)."""
 
     kind: Literal["pinhole"]
     focal_length_m: float = Field(0.05, gt=0.0, le=10.0, description="pinhole-to-sensor distance, metres")
