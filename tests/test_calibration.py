@@ -164,3 +164,31 @@ def test_std_error_is_calibrated_on_a_mosaic_with_classes(sampler, spp):
         promised.append(2 * stats.t.cdf(2.0, e.dof[edge]) - 1)
     cov, prom = np.mean(np.concatenate(hits)), np.mean(np.concatenate(promised))
     assert cov == pytest.approx(prom, abs=0.05), (cov, prom)
+
+
+@pytest.mark.parametrize("sampler", ["sobol", "jittered", "random"])
+def test_adaptive_sampling_no_longer_stops_on_false_zeros(sampler):
+    """target_rel_error stops a photosite once std_error ≤ target·|mean|; where std_error was a false 0 (an
+    edge every replicate split the same way) it stopped after the first round with its error.  A stopped
+    photosite should then be within ±2·target·|mean| about as often as ±2 std_error covers (≈ 0.93), less
+    the optional-stopping bias (stopping where the estimate happens to be low); before: 0.75–0.82."""
+    scene, rows, columns, exact, low, high = _edge_case()
+    edge = (exact > low + 1e-9) & (exact < high - 1e-9)
+    target, within = 0.01, []
+    for seed in range(3):
+        r = engine.capture(
+            {
+                "scene": scene,
+                "sensor": {"kind": "ccd", "rows": rows, "columns": columns, "pitch_m": PITCH},
+                "sampling": {
+                    "sampler": sampler,
+                    "samples_per_pixel": 16,
+                    "seed": seed,
+                    "method": "monte_carlo",
+                    "target_rel_error": target,
+                    "max_samples_per_pixel": 1024,
+                },
+            }
+        )
+        within.append(np.abs(r.mean - exact)[edge] <= 2 * target * exact[edge])
+    assert np.mean(np.concatenate(within)) > 0.86
