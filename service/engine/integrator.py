@@ -6,8 +6,10 @@ For every photosite i it estimates an integral written as the expectation of an
     F_i = E_u[ f_i(u) ],
 
 by Monte Carlo, with its standard error from the spread of independent replicate
-means (see :mod:`service.engine.samplers`; Owen 1997, L'Ecuyer & Lemieux 2002).  The
-integrand (built by :mod:`service.engine.imaging`)
+means (see :mod:`service.engine.samplers`; Owen 1997, L'Ecuyer & Lemieux 2002), optionally pooled over each
+photosite's neighbourhood so that it is calibrated across discontinuities too (see :func:`integrate_function`,
+"Error model", and :func:`pooled_error`), with per-photosite degrees of freedom.  The integrand (built by
+:mod:`service.engine.imaging`)
 maps u to a point on the photosite aperture, a point on the pupil, a time and a
 wavelength, evaluates the scene and applies the weights; the integrator knows none of
 that.  Photosites are processed in tiles of a bounded number of samples, so memory
