@@ -468,7 +468,9 @@ def make_integrand(
             du = ud[..., -2:]
             ud = ud[..., :-2] if ud.shape[-1] > 2 else None
 
-        def to_scene(xs: np.ndarray, ys: np.ndarray, lam_psf) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        def to_scene(
+            xs: np.ndarray, ys: np.ndarray, lam_psf: np.ndarray | None
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
             """Sensor points (after the PSF offset at ``lam_psf``) → scene points and optics weight."""
             if du is not None:
                 assert plan.psf is not None
@@ -502,7 +504,7 @@ def make_integrand(
                 val = val * (w if val.ndim == 3 else w[..., None])
                 w = None
             for j, lam_j in enumerate(line_lams):
-                qxj, qyj, wj = to_scene(xs, ys, lam_j)
+                qxj, qyj, wj = to_scene(xs, ys, np.asarray(lam_j))
                 rj = radiance_at(qxj, qyj)
                 wl = WLJ[j][cls]  # (k, K)
                 lv = rj * wl[:, 0][:, None, None] if rj.ndim == 3 else np.einsum("krmK,kK->krm", rj, wl)

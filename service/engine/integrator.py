@@ -35,11 +35,13 @@ Owen, A. B. (2013). *Monte Carlo Theory, Methods and Examples*. https://artowen.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from service.engine.pooling import GridNeighbourSum, NeighbourSum
 from service.engine.protocols import Integrand, Photosites, Sampler, Scene
 from service.engine.samplers import BLOCK
 
@@ -101,7 +103,7 @@ def integrate_function(
     target_rel_error: float | None = None,
     max_rounds: int = 1,
     rel_floor: float = 0.0,
-    neighbour_sum=None,
+    neighbour_sum: NeighbourSum | None = None,
 ) -> Estimate:
     """Estimate E_u[f_i(u)] for photosites i = 0 .. count−1.
 
@@ -225,15 +227,16 @@ class _Moments:
     Welford's update for R = 1.  The sample sum of squares about the photosite mean is ssw + m·m2.
     """
 
-    def __init__(self, count, shape, m):
+    def __init__(self, count: int, shape: tuple[int, ...], m: int) -> None:
         self.m = m
         self.k = np.zeros(count, dtype=np.int64)
         self.shift = np.zeros(shape)
         self.dmean = np.zeros(shape)
         self.m2 = np.zeros(shape)
-        self.ssw = np.zeros(shape) if m > 1 else None  # one sample per replicate: no within spread
+        # one sample per replicate: no within spread
+        self.ssw: np.ndarray | None = np.zeros(shape) if m > 1 else None
 
-    def add(self, where, vals):
+    def add(self, where: slice | np.ndarray, vals: np.ndarray) -> None:
         # sums by einsum: numpy's mean over a short axis (R = 4) is several times slower
         k0 = self.k[where]
         first = not k0.any()
@@ -257,7 +260,7 @@ class _Moments:
         if first:
             self.dmean[where] = bmean
             self.m2[where] = bm2
-            if m > 1:
+            if self.ssw is not None:
                 self.ssw[where] = bssw
         else:
             kk = k0 if rep.ndim == 2 else k0[:, None]
@@ -265,11 +268,13 @@ class _Moments:
             tot = kk + R
             self.dmean[where] += delta * (R / tot)
             self.m2[where] += bm2 + delta * delta * (kk * R / tot)
-            if m > 1:
+            if self.ssw is not None:
                 self.ssw[where] += bssw
         self.k[where] += R
 
-    def result(self, neighbour_sum=None, final: bool = False):
+    def result(
+        self, neighbour_sum: NeighbourSum | None = None, final: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(mean, std_error, dof).  ``final``: reuse the accumulators' memory for the outputs (no fresh
         full-size arrays, whose first touch costs as much as the arithmetic); the moments are spent."""
         if not final:
@@ -279,7 +284,15 @@ class _Moments:
         return pooled_error(mean, self.m2, self.ssw, self.k, self.m, neighbour_sum, out=self.shift)
 
 
-def pooled_error(mean, m2, ssw, k, m, neighbour_sum=None, out=None):
+def pooled_error(
+    mean: np.ndarray,
+    m2: np.ndarray,
+    ssw: np.ndarray | None,
+    k: np.ndarray,
+    m: int,
+    neighbour_sum: NeighbourSum | None = None,
+    out: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Standard error and degrees of freedom of each photosite's mean from its running moments.
 
     Returns ``(mean, std_error, dof)``.  Let S_i = m2_i/(k_i − 1), the variance of one replicate mean
@@ -304,6 +317,7 @@ def pooled_error(mean, m2, ssw, k, m, neighbour_sum=None, out=None):
     C = 1 if mean.ndim == 1 else mean.shape[1]
     count = mean.shape[0]
     # k is the same everywhere unless adaptive: then a scalar, else a broadcastable array
+    kk: float | np.ndarray
     if count and k.min() == k.max():
         kk = float(k.flat[0])
     else:
@@ -315,13 +329,12 @@ def pooled_error(mean, m2, ssw, k, m, neighbour_sum=None, out=None):
         # so every temporary is block-sized and stays in cache
         se = np.empty_like(m2) if out is None else out  # ``out``: a spare buffer of m2's shape
         dof = np.empty_like(m2)
-        blocks = getattr(neighbour_sum, "blocks", None)
-        for halo, inner, local in blocks(count) if blocks else [(slice(0, count), slice(0, count), neighbour_sum)]:
-            kb = kk if np.ndim(kk) == 0 else kk[halo]
+        for halo, inner, local in _blocks_of(neighbour_sum, count):
+            kb = kk if isinstance(kk, float) else kk[halo]
             sb, db = _error_block(m2[halo], None if ssw is None else ssw[halo], kb, m, local)
-            out = slice(halo.start + inner.start, halo.start + inner.stop)
-            se[out] = sb[inner]
-            dof[out] = db[inner]
+            dst = slice(halo.start + inner.start, halo.start + inner.stop)
+            se[dst] = sb[inner]
+            dof[dst] = db[inner]
     if np.any(np.asarray(kk) < 2):
         bad = np.broadcast_to(np.asarray(kk) < 2, se.shape)
         se[bad] = np.nan
@@ -329,7 +342,17 @@ def pooled_error(mean, m2, ssw, k, m, neighbour_sum=None, out=None):
     return mean, se, dof
 
 
-def _error_block(m2, ssw, kk, m, neighbour_sum):
+def _blocks_of(neighbour_sum: NeighbourSum, count: int) -> Iterator[tuple[slice, slice, NeighbourSum]]:
+    """The neighbour sum's blocks (a grid's row blocks with halo), or one block of everything."""
+    if isinstance(neighbour_sum, GridNeighbourSum):
+        yield from neighbour_sum.blocks(count)
+    else:
+        yield slice(0, count), slice(0, count), neighbour_sum
+
+
+def _error_block(
+    m2: np.ndarray, ssw: np.ndarray | None, kk: float | np.ndarray, m: int, neighbour_sum: NeighbourSum | None
+) -> tuple[np.ndarray, np.ndarray]:
     """(std_error, dof) of a block of photosites (see :func:`pooled_error`); fresh arrays, inputs untouched."""
     ntot = kk * m
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -408,7 +431,7 @@ def integrate(
     seed: int,
     tile_samples: int = 2**19,
     workers: int = 2,
-    neighbour_sum=None,
+    neighbour_sum: NeighbourSum | None = None,
 ) -> Estimate:
     """Aperture-weighted mean radiance per photosite (area dimension only).
 

@@ -16,10 +16,16 @@ Sums of non-negative values are formed by plain additions, so a neighbourhood of
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from typing import Any
+
 import numpy as np
 from scipy.ndimage import correlate1d
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
+
+#: b = neighbour_sum(a): per-photosite sums over each neighbourhood, a and b of shape (count,) or (count, C)
+NeighbourSum = Callable[[np.ndarray], np.ndarray]
 
 GRID_RADIUS = 2  # 5 × 5
 POINT_NEIGHBOURS = 19  # the site and two hexagonal rings
@@ -29,8 +35,9 @@ def _box_sum_2d(a: np.ndarray, radius: int) -> np.ndarray:
     """Sum of a (rows, cols, ...) array over (2·radius + 1)² blocks, zero outside: two 1-D correlations with
     ones (each output a direct sum of its 2·radius + 1 inputs, so zeros stay exactly zero)."""
     w = np.ones(2 * radius + 1)
-    out = correlate1d(a, w, axis=0, mode="constant", cval=0.0)
-    return correlate1d(out, w, axis=1, mode="constant", cval=0.0, output=out)
+    out = np.asarray(correlate1d(a, w, axis=0, mode="constant", cval=0.0))
+    correlate1d(out, w, axis=1, mode="constant", cval=0.0, output=out)
+    return out
 
 
 class GridNeighbourSum:
@@ -38,7 +45,14 @@ class GridNeighbourSum:
     repeat with ``period`` (rows_period, cols_period).  Callable on a whole (count[, C]) array; ``blocks``
     yields row blocks with their halo, and a callable for each halo block, for block-wise use."""
 
-    def __init__(self, rows: int, columns: int, period=(1, 1), radius: int = GRID_RADIUS, block_rows: int = 64):
+    def __init__(
+        self,
+        rows: int,
+        columns: int,
+        period: tuple[int, ...] = (1, 1),
+        radius: int = GRID_RADIUS,
+        block_rows: int = 64,
+    ) -> None:
         self.rows, self.columns = int(rows), int(columns)
         self.pr, self.pc = int(period[0]), int(period[1])
         self.radius = int(radius)
@@ -60,7 +74,7 @@ class GridNeighbourSum:
     def __call__(self, a: np.ndarray) -> np.ndarray:
         return self._sum_rows(a, 0)
 
-    def blocks(self, count: int):
+    def blocks(self, count: int) -> Iterator[tuple[slice, slice, NeighbourSum]]:
         """(halo, inner, local sum): ``halo`` a flat slice of photosites, ``inner`` the slice of it whose
         sums are complete, ``local`` the neighbour sum of an array over the halo's photosites."""
         h = self.radius * self.pr
@@ -69,15 +83,25 @@ class GridNeighbourSum:
             h0, h1 = max(0, r0 - h), min(self.rows, r1 + h)
             halo = slice(h0 * self.columns, h1 * self.columns)
             inner = slice((r0 - h0) * self.columns, (r1 - h0) * self.columns)
-            yield halo, inner, (lambda a, _h0=h0: self._sum_rows(a, _h0))
+            yield halo, inner, self._local(h0)
+
+    def _local(self, row0: int) -> NeighbourSum:
+        def local(a: np.ndarray) -> np.ndarray:
+            return self._sum_rows(a, row0)
+
+        return local
 
 
-def grid_neighbour_sum(rows: int, columns: int, period: tuple[int, int] = (1, 1), radius: int = GRID_RADIUS):
+def grid_neighbour_sum(
+    rows: int, columns: int, period: tuple[int, ...] = (1, 1), radius: int = GRID_RADIUS
+) -> GridNeighbourSum:
     """The :class:`GridNeighbourSum` of a rows × columns grid."""
     return GridNeighbourSum(rows, columns, period, radius)
 
 
-def point_neighbour_sum(x_m, y_m, classes=None, k: int = POINT_NEIGHBOURS):
+def point_neighbour_sum(
+    x_m: np.ndarray, y_m: np.ndarray, classes: np.ndarray | None = None, k: int = POINT_NEIGHBOURS
+) -> NeighbourSum:
     """Neighbour sum over each site and its nearest same-class sites (``k`` in all, fewer if the class is
     smaller), by a k-d tree (scipy.spatial.cKDTree) and a sparse matrix."""
     x = np.asarray(x_m, dtype=np.float64)
@@ -103,7 +127,7 @@ def point_neighbour_sum(x_m, y_m, classes=None, k: int = POINT_NEIGHBOURS):
     return neighbour_sum
 
 
-def neighbour_sum_for(sites):
+def neighbour_sum_for(sites: Any) -> NeighbourSum | None:
     """The neighbour sum of a photosite set (a grid or a point set), or None when it has no layout."""
     if hasattr(sites, "rows") and hasattr(sites, "columns"):
         period = (1, 1) if getattr(sites, "classes", None) is None else np.shape(sites.classes)
