@@ -34,8 +34,7 @@ def _run(*cmd: str) -> subprocess.CompletedProcess:
 # ---------------------------------------------------------------- layers
 def test_import_contracts_are_kept():
     exe = _tool("lint-imports")
-    if exe is None:
-        pytest.skip("lint-imports (import-linter, in the test extra) is not installed")
+    assert exe is not None, "lint-imports (import-linter) is missing: install the test extra (pip install -e '.[test]')"
     r = _run(exe, "--no-cache")
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
@@ -45,16 +44,14 @@ def test_import_contracts_are_kept():
 # ---------------------------------------------------------------- lint and format
 def test_ruff_check_passes():
     exe = _tool("ruff")
-    if exe is None:
-        pytest.skip("ruff (in the test extra) is not installed")
+    assert exe is not None, "ruff is missing: install the test extra (pip install -e '.[test]')"
     r = _run(exe, "check", "--no-cache", "--output-format", "concise", ".")
     assert r.returncode == 0, r.stdout + r.stderr
 
 
 def test_ruff_format_is_applied():
     exe = _tool("ruff")
-    if exe is None:
-        pytest.skip("ruff (in the test extra) is not installed")
+    assert exe is not None, "ruff is missing: install the test extra (pip install -e '.[test]')"
     r = _run(exe, "format", "--check", "--no-cache", ".")
     out = r.stdout + r.stderr
     files = [ln.strip() for ln in out.splitlines() if "-->" in ln or ln.startswith("Would reformat")]
