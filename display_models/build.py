@@ -16,6 +16,7 @@ https://doi.org/10.1109/JDT.2008.918819
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TypedDict
 
 import numpy as np
 
@@ -77,27 +78,34 @@ def linear_drives(code: np.ndarray, image_spec: ImageSpec, spec: DisplayCommon, 
     return cm.eotf(code, spec.eotf, peak_cd_m2=peak, black_cd_m2=spec.black_level_cd_m2, gamma=spec.gamma)
 
 
+class _ModelCommon(TypedDict):
+    rows: int
+    columns: int
+    pitch_m: float
+    basis: cm.Basis
+    refresh_hz: float
+
+
 def build_model(spec: DisplaySpec, rows: int, columns: int, basis: cm.Basis, prefix: str = "display") -> DisplayModel:
     """The display model of a spec for an image of rows × columns pixels."""
-    pitch_m, refresh_hz = spec.pitch_m, spec.refresh_hz
+    # what every display model takes: the panel size, pitch (m), spectral basis and refresh rate (Hz)
+    common: _ModelCommon = {
+        "rows": rows,
+        "columns": columns,
+        "pitch_m": spec.pitch_m,
+        "basis": basis,
+        "refresh_hz": spec.refresh_hz,
+    }
     try:
         if spec.kind == "sample_and_hold":
             return SampleAndHold(
-                rows=rows,
-                columns=columns,
-                pitch_m=pitch_m,
-                basis=basis,
-                refresh_hz=refresh_hz,
+                **common,
                 fill_factor=spec.fill_factor,
                 strobe_duty=spec.strobe_duty,
             )
         if spec.kind == "crt":
             return CRT(
-                rows=rows,
-                columns=columns,
-                pitch_m=pitch_m,
-                basis=basis,
-                refresh_hz=refresh_hz,
+                **common,
                 spot_sigma_x=spec.spot_sigma_x,
                 spot_sigma_y=spec.spot_sigma_y,
                 mask_kind=spec.mask,
@@ -110,11 +118,7 @@ def build_model(spec: DisplaySpec, rows: int, columns: int, basis: cm.Basis, pre
             )
         if spec.kind == "subpixel":
             return SubpixelPanel(
-                rows=rows,
-                columns=columns,
-                pitch_m=pitch_m,
-                basis=basis,
-                refresh_hz=refresh_hz,
+                **common,
                 layout=spec.layout,
                 aperture=spec.aperture,
                 strobe_duty=spec.strobe_duty,
@@ -123,11 +127,7 @@ def build_model(spec: DisplaySpec, rows: int, columns: int, basis: cm.Basis, pre
         raise InputError(prefix, str(exc)) from None
     try:
         return FilterDisplay(
-            rows=rows,
-            columns=columns,
-            pitch_m=pitch_m,
-            basis=basis,
-            refresh_hz=refresh_hz,
+            **common,
             filter_name=spec.filter,
             filter_params=dict(spec.filter_params),
             clip_negative=spec.clip_negative,
