@@ -10,13 +10,22 @@ public PRtopo data), peak 197,000 cones/mm², interpolated log-linearly in eccen
 Degrees ↔ mm: Watson 2014 (J Vision 14(7):15) Eq. A5, r_mm = 0.268 d + 3.427e−4 d²
 − 8.3309e−6 d³ (d in degrees).
 
-Lattice: a hexagonal lattice of the central density is warped radially so that the
-cone count within every radius matches ∫D(r)2πr dr (so the density follows D exactly on
-average), then relaxed a few times with nearest-neighbour springs toward the local
-hexagonal spacing s(r) = sqrt(2/(√3 D)) to restore local hexagonal order, then jittered
-by a fraction of s(r) that grows from ``jitter_fovea`` to ``jitter_periphery`` with
-eccentricity and relaxed once more (positional disorder that keeps a minimum distance,
-so the periphery becomes Poisson-disk-like: Yellott 1983).
+Lattice: locally hexagonal at the local spacing s(r) = sqrt(2/(√3 D(r))) at every eccentricity.  The
+field's eccentricity range is cut into annuli over which q(r) = π r² D(r)/N(r) (N: cones within r) is
+nearly constant; in each a perfect hexagonal lattice is mapped by the conformal power map w = z^(1/q)
+(conformal maps keep angles, so the image stays locally hexagonal, with a spacing that grows as a power
+of eccentricity), then radially corrected so that the cone count within every radius is Curcio's
+∫D(r)2πr dr exactly; the correction's anisotropy is the small variation of q within the annulus.  The
+annulus rims are the grain boundaries; cones closer than 0.6 s there are removed and a few repulsive
+spring passes even them out.  Measured without jitter (tests/test_retina.py): median nearest-neighbour
+distance within 1 % of s and bond-orientational order |ψ6| 0.93–1.0 from the fovea to 20° (the former
+radially warped uniform lattice was locally anisotropic: median NN 8–10 % short, |ψ6| 0.35–0.66).  A
+curved mosaic cannot be a single perfect lattice (its disclinations carry the metric's curvature:
+Bowick & Giomi 2009); here they sit on the annulus rims and at the foveal centre, much as real mosaics
+are hexagonal domains separated by dislocations (Curcio & Sloan 1992).  Then the positions are jittered
+by a fraction of s(r) that grows from ``jitter_fovea`` to ``jitter_periphery`` with eccentricity and
+relaxed once more (positional disorder that keeps a minimum distance, so the periphery becomes
+Poisson-disk-like: Yellott 1983).
 
 Cone sensitivities are the Stockman & Sharpe (2000) fundamentals (or their components), the eye's
 blur Westheimer's (1986) point spread, fixational drift a random walk with the diffusion constant of
@@ -29,6 +38,13 @@ Curcio, C. A., Sloan, K. R., Kalina, R. E. & Hendrickson, A. E. (1990). Human ph
 
 Watson, A. B. (2014). A formula for human retinal ganglion cell receptive field density as a function of
 visual field location. *Journal of Vision*, 14(7):15, 1–17. https://doi.org/10.1167/14.7.15
+
+Curcio, C. A. & Sloan, K. R. (1992). Packing geometry of human cone photoreceptors: variation with
+eccentricity and evidence for local anisotropy. *Visual Neuroscience*, 9(2), 169–180.
+https://doi.org/10.1017/S0952523800009639
+
+Bowick, M. J. & Giomi, L. (2009). Two-dimensional matter: order, curvature and defects. *Advances in
+Physics*, 58(5), 449–563. https://doi.org/10.1080/00018730903043166
 
 Yellott, J. I. (1983). Spectral consequences of photoreceptor sampling in the rhesus retina. *Science*,
 221(4608), 382–385. https://doi.org/10.1126/science.6867716
@@ -310,33 +326,23 @@ def generate_mosaic(
     rmin_mm = 0.0 if (x0d <= 0 <= x1d and y0d <= 0 <= y1d) else float(np.min(np.hypot(bxm, bym)))
     rmax_mm = float(np.max(np.hypot(bxm, bym)))
     counter = _RadialCount(rmax_mm * 1.05 + 0.05)
-    d0 = cone_density_mm2(0.0)
-    s0 = float(hex_spacing_mm(d0))
-    # ρ-space: uniform density d0; ρ(r) = sqrt(N(r)/(π d0))
-    rho_max = math.sqrt(counter.count(rmax_mm * 1.02 + 2 * s0) / (math.pi * d0))
-    rho_min = math.sqrt(counter.count(max(rmin_mm * 0.98 - 0.05, 0.0)) / (math.pi * d0))
-    # angular extent of the field (skip lattice points outside its wedge when it excludes the centre)
+    s0 = float(hex_spacing_mm(cone_density_mm2(0.0)))
     ang = np.arctan2(bym, bxm)
-    full_circle = rmin_mm == 0.0
-    # hexagonal lattice in ρ-space over [−ρmax, ρmax]²
-    ny = int(math.ceil(rho_max / (s0 * math.sqrt(3) / 2))) + 1
-    nx = int(math.ceil(rho_max / s0)) + 1
-    j, i = np.mgrid[-ny : ny + 1, -nx : nx + 1]
-    px = (i + 0.5 * (j % 2)) * s0
-    py = j * s0 * math.sqrt(3) / 2
-    px, py = px.ravel(), py.ravel()
-    rho = np.hypot(px, py)
-    keep = (rho <= rho_max) & (rho >= rho_min)
-    if not full_circle:
-        a = np.arctan2(py, px)
-        amid = math.atan2(np.mean(np.sin(ang)), np.mean(np.cos(ang)))
-        half = float(np.max(np.abs(np.angle(np.exp(1j * (ang - amid)))))) + 0.05
-        keep &= np.abs(np.angle(np.exp(1j * (a - amid)))) <= half
-    px, py, rho = px[keep], py[keep], rho[keep]
-    r = counter.radius(math.pi * d0 * rho**2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        f = np.where(rho > 0, r / rho, 1.0)
-    x, y = px * f, py * f  # mm
+    if rmin_mm == 0.0:
+        theta_c, half = 0.0, math.pi
+    else:
+        theta_c = math.atan2(float(np.mean(np.sin(ang))), float(np.mean(np.cos(ang))))
+        half = min(math.pi, float(np.max(np.abs(np.angle(np.exp(1j * (ang - theta_c)))))) + 0.05)
+    s_in = float(hex_spacing_mm(cone_density_mm2(rmin_mm)))
+    s_out = float(hex_spacing_mm(cone_density_mm2(rmax_mm)))
+    r_lo, r_hi = max(0.0, rmin_mm - 12 * s_in), rmax_mm + 12 * s_out
+    xs, ys = [], []
+    phase = (float(rng.random()), float(rng.random()), float(rng.random()) * math.pi / 3.0)  # lattice offset, angle
+    for ra, rb, q in _annuli(counter, r_lo, r_hi):
+        xa, ya = _conformal_annulus(counter, ra, rb, q, theta_c, half, phase)
+        xs.append(xa)
+        ys.append(ya)
+    x, y = _drop_close(np.concatenate(xs), np.concatenate(ys))
 
     # crop to the field with a margin, relax, jitter, relax, crop exactly
     def in_field(x: np.ndarray, y: np.ndarray, margin_mm: float) -> np.ndarray:
@@ -349,7 +355,7 @@ def generate_mosaic(
         result: np.ndarray = (xd >= x0d - md) & (xd <= x1d + md) & (yd >= y0d - md) & (yd <= y1d + md)
         return result
 
-    sel = in_field(x, y, 4 * s0 * 3)
+    sel = in_field(x, y, 12 * s0)
     x, y = x[sel], y[sel]
     x, y = _relax(x, y, relax_iterations)
     ecc = np.hypot(x, y)
@@ -384,6 +390,107 @@ def generate_mosaic(
             aperture_ratio=aperture_ratio,
         ),
     )
+
+
+def _annuli(
+    counter: _RadialCount, r0_mm: float, r1_mm: float, tol: float = 0.04, min_rows: float = 8.0
+) -> list[tuple[float, float, float]]:
+    """Annuli [r_a, r_b) of nearly constant q(r) = π r² D(r) / N(r), each with its mean q.
+
+    q is the exponent that makes a power map locally isotropic (see :func:`_conformal_annulus`): q = 1
+    where the density is flat (the foveal centre), about 0.7–0.8 from 1° outwards.  A new annulus
+    starts where ln q has moved by more than ``tol`` (so the residual anisotropy stays within about ±tol/2)
+    and the current one is at least ``min_rows`` local spacings wide (its rim is a grain boundary).
+    """
+    r = np.linspace(r0_mm, r1_mm, 2001)
+    n = np.interp(r, counter.r, counter.n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = np.where(n > 0, math.pi * r * r * cone_density_mm2(r) / np.maximum(n, 1e-300), 1.0)
+    lq = np.log(np.clip(q, 0.2, 1.0))
+    edges, first = [float(r[0])], 0
+    for i in range(1, r.size):
+        if abs(lq[i] - lq[first]) > tol and r[i] - edges[-1] > min_rows * float(hex_spacing_mm(cone_density_mm2(r[i]))):
+            edges.append(float(r[i]))
+            first = i
+    edges.append(float(r[-1]) + 1e-9)
+    out = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        inside = (r >= a) & (r <= b)
+        out.append((a, b, float(np.exp(np.mean(lq[inside])))))
+    return out
+
+
+def _conformal_annulus(
+    counter: _RadialCount,
+    ra_mm: float,
+    rb_mm: float,
+    q: float,
+    theta_c: float,
+    half: float,
+    phase: tuple[float, float, float],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cones of the annulus [ra, rb) (mm) within ±``half`` rad of the direction ``theta_c``.
+
+    A perfect hexagonal lattice in an auxiliary plane z (spacing σ; ``phase``: its offset in units of the
+    lattice vectors and its orientation, rad, the same for every annulus) is
+    mapped conformally by the power map w = z^γ, γ = 1/q: conformal maps keep angles, so the image is
+    locally a perfect hexagonal lattice whose spacing σγ|w|^{1−q} grows as a power of eccentricity (the
+    power and exponential maps are the only radially symmetric conformal maps whose scale varies;
+    their one disclination sits at the origin, outside the annulus, or at the fovea where q = 1 and the
+    map is the identity).  A radial correction r ↦ N⁻¹(N₀(r)) — N₀ the cone count within r of the power
+    map, N that of Curcio's density — then makes the count within every radius exact; with q matched to
+    the annulus its anisotropy is the small variation of q across the annulus (see :func:`_annuli`).
+    """
+    beta = 1.0 - q
+    gamma = 1.0 / q
+    rm = 0.5 * (ra_mm + rb_mm)
+    s_m = float(hex_spacing_mm(cone_density_mm2(rm)))
+    sigma = s_m / (gamma * rm**beta) if rm > 0 else s_m
+    margin = 3.0 * float(hex_spacing_mm(cone_density_mm2(rb_mm)))
+    rho0 = max(0.0, ra_mm - margin) ** q
+    rho1 = (rb_mm + margin) ** q
+    if half >= math.pi:
+        ph = math.pi / gamma
+    else:
+        ph = min(math.pi / gamma, half / gamma + 3.0 * sigma / max(rho0, 1e-12))
+    # lattice over a disc around the z-region's bounding box centre
+    xmin = rho1 * math.cos(ph) if ph < math.pi / 2 else (-rho1 if ph >= math.pi else rho1 * math.cos(ph))
+    xmin = min(xmin, rho0 * math.cos(ph))
+    ymax = rho1 if ph >= math.pi / 2 else rho1 * math.sin(ph)
+    cxb = 0.5 * (xmin + rho1)
+    radius = math.hypot(rho1 - cxb, ymax) + 2.0 * sigma
+    hy = sigma * math.sqrt(3.0) / 2.0
+    nj, ni = int(radius / hy) + 2, int(radius / sigma) + 2
+    j, i = np.mgrid[-nj : nj + 1, -ni : ni + 1]
+    off, rot = phase[:2], phase[2]
+    u = ((i + 0.5 * (j % 2) + off[0]) * sigma).ravel()
+    v = ((j + off[1]) * hy).ravel()
+    c, s = math.cos(rot), math.sin(rot)
+    zx = cxb + c * u - s * v
+    zy = s * u + c * v
+    rho = np.hypot(zx, zy)
+    phi = np.arctan2(zy, zx)
+    sel = (rho >= rho0) & (rho <= rho1) & (np.abs(phi) <= ph)
+    t = rho[sel] ** gamma  # |w|, the power map's radius (mm)
+    k = 4.0 * math.pi / (math.sqrt(3.0) * sigma * sigma * gamma * gamma)
+    e = 2.0 - 2.0 * beta
+    n0 = counter.count(ra_mm) + k * (t**e - ra_mm**e) / e
+    r = counter.radius(np.maximum(n0, 0.0))
+    a = theta_c + gamma * phi[sel]
+    keep = (n0 >= 0.0) & (r >= ra_mm) & (r < rb_mm)
+    return (r * np.cos(a))[keep], (r * np.sin(a))[keep]
+
+
+def _drop_close(x: np.ndarray, y: np.ndarray, fraction: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
+    """Remove one cone of every pair closer than ``fraction`` × the local spacing (annulus rims)."""
+    s = hex_spacing_mm(cone_density_mm2(np.hypot(x, y)))
+    pairs = cKDTree(np.column_stack([x, y])).query_pairs(fraction * float(s.min()), output_type="ndarray")
+    if len(pairs):
+        d = np.hypot(x[pairs[:, 0]] - x[pairs[:, 1]], y[pairs[:, 0]] - y[pairs[:, 1]])
+        keep = np.ones(x.size, dtype=bool)
+        keep[pairs[d < fraction * s[pairs[:, 0]], 1]] = False
+        x, y = x[keep], y[keep]
+    return x, y
 
 
 def _relax(x: np.ndarray, y: np.ndarray, iterations: int, stiffness: float = 0.3) -> tuple[np.ndarray, np.ndarray]:

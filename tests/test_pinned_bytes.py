@@ -3,7 +3,10 @@ outputs, pinned before the code was reorganised into layers.  A change that alte
 
 Re-pinned once (issue 12): the sample streams are unchanged, but std_error is now pooled over neighbourhoods
 (new values in JSON and EXR), the plan gained error_degrees_of_freedom and a new error_model text (JSON),
-and the stable shifted-data accumulation rounds the means differently (≤ 3·10⁻¹⁴ relative).  PNGs unchanged."""
+and the stable shifted-data accumulation rounds the means differently (≤ 3·10⁻¹⁴ relative).  PNGs unchanged.
+
+Re-pinned for the retina only (issue 12 defect 4): the cone mosaic is now locally hexagonal (conformal annuli
+instead of a radially warped lattice), so the cones' positions, and with them every retina output, changed."""
 
 from __future__ import annotations
 
@@ -70,9 +73,9 @@ PINNED = {
         "png": "0c8edd72f1eca2ca66e7b8cf5c1f9ea5c84088fe6f05694404f3326183478cb0",
     },
     "retina": {
-        "json": "cdf742abbc4e8a41e3572a1aee511d7281f15dc4e9d84229cde9d2bcd4dffa24",
-        "exr": "ad18e4d80b18c1c7648b0e1e72782c157940cdf84a0e4adee26da1901a1ee719",
-        "png": "448a72193c71a86cd03b22039cd8e9168f250978954ba86d3cb07114601d7167",
+        "json": "f585b802aa03deabe368e027762eca7b38ef7931f2ebfc8c0de2d7b5ffb82998",
+        "exr": "3b44026f53e1c226f2fd8a14b545e7efb6b8e88666003cea7473f550068960d9",
+        "png": "682b1f06498edafd184a4c524feb7ddef4bfac86fa9d445d1048afcaf0218187",
     },
     "display_crt": {
         "json": "2ed429da0323b35e3f8a2c4fbe12b6da62b9962ea34a3997c26aec690f2432c5",

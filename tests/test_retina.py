@@ -34,19 +34,21 @@ def test_density_table_endpoints_follow_curcio():
     assert hex_spacing_mm(199000) * 1e3 == pytest.approx(2.41, abs=0.01)  # physics.md: 2.41 µm
 
 
-@pytest.mark.parametrize("ecc_deg", [0.0, 1.0, 3.0, 8.0])
-def test_mosaic_density_matches_the_density_function(ecc_deg):
-    m = generate_mosaic((ecc_deg, 0.0), (0.6, 0.6), seed=2)
+@pytest.mark.parametrize(("ecc_deg", "field_deg"), [(0.0, 0.6), (1.0, 0.6), (3.0, 1.5), (8.0, 3.0)])
+def test_mosaic_density_matches_the_density_function(ecc_deg, field_deg):
+    # within 3 % of Curcio's (windows of ≥ 300 cones, so counting noise stays under 1 %)
+    m = generate_mosaic((ecc_deg, 0.0), (field_deg, field_deg), seed=2)
     # count cones in a central window of the field (away from the cropped border)
     x, y = m.x_m * 1e3, m.y_m * 1e3
     cx = float(deg_to_mm(ecc_deg))
-    half = float(deg_to_mm(ecc_deg + 0.15) - deg_to_mm(ecc_deg - 0.15)) / 2 if ecc_deg else float(deg_to_mm(0.15))
+    q = field_deg / 4
+    half = float(deg_to_mm(ecc_deg + q) - deg_to_mm(ecc_deg - q)) / 2 if ecc_deg else float(deg_to_mm(q))
     inside = (np.abs(x - cx) < half) & (np.abs(y) < half)
     measured = inside.sum() / (2 * half) ** 2
     xs = np.linspace(cx - half, cx + half, 41)
     X, Y = np.meshgrid(xs, np.linspace(-half, half, 41))
     expected = float(np.mean(cone_density_mm2(np.hypot(X, Y))))
-    assert measured == pytest.approx(expected, rel=0.10)
+    assert measured == pytest.approx(expected, rel=0.03)
 
 
 def test_foveal_nearest_neighbour_spacing_is_hexagonal():
@@ -262,7 +264,7 @@ def test_mosaic_spectrum_is_a_ring_outside_the_fovea_and_spiky_on_a_perfect_latt
         return far.max() / far.mean() / math.log(far.size), ring, spec
 
     disordered = generate_mosaic((6.0, 0.0), (1.5, 1.5), seed=2)
-    lattice = generate_mosaic((0.0, 0.0), (0.4, 0.4), seed=2, jitter_fovea=0.0, jitter_periphery=0.0)
+    lattice = generate_mosaic((6.0, 0.0), (1.5, 1.5), seed=2, jitter_fovea=0.0, jitter_periphery=0.0)
     r_dis, ring, spec = spike_ratio(disordered)
     r_lat, _, _ = spike_ratio(lattice)
     assert r_dis < 2.0 < r_lat
@@ -323,3 +325,56 @@ def test_mosaic_endpoint_default_body_works():
     # an explicit f_max beyond the limit is still refused with 413, naming the field
     big = c.post("/v1/retina/mosaics", json={"kind": "retina", "f_max": 4096})
     assert big.status_code == 413
+
+
+def _local_order(m, inner_fraction=0.15):
+    """Median nearest-neighbour distance / hexagonal spacing s = √(2/(√3 ρ)) of Curcio's density, and the mean
+    bond-orientational order |ψ6| = |mean exp(6iθ)| over each cone's six nearest neighbours (1 on a perfect
+    hexagonal lattice, ≈ 0.4 for a Poisson-disk set), over the interior of the field."""
+    x, y = m.x_m * 1e3, m.y_m * 1e3
+    d, nb = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), k=7)
+    s = hex_spacing_mm(cone_density_mm2(np.hypot(x, y)))
+    mx, my = inner_fraction * np.ptp(x), inner_fraction * np.ptp(y)
+    inner = (x > x.min() + mx) & (x < x.max() - mx) & (y > y.min() + my) & (y < y.max() - my)
+    theta = np.arctan2(y[nb[:, 1:]] - y[:, None], x[nb[:, 1:]] - x[:, None])
+    psi6 = np.abs(np.mean(np.exp(6j * theta), axis=1))
+    return float(np.median(d[inner, 1] / s[inner])), float(np.mean(psi6[inner]))
+
+
+@pytest.mark.parametrize(
+    ("center", "field"),
+    [
+        ((0.0, 0.0), (1.0, 1.0)),
+        ((1.0, 0.0), (0.5, 0.5)),
+        ((3.0, 0.0), (0.6, 0.6)),
+        ((0.0, -6.0), (1.0, 1.0)),
+        ((10.0, 0.0), (1.5, 1.5)),
+        ((14.0, 14.0), (2.0, 2.0)),
+    ],
+)
+def test_mosaic_without_jitter_is_locally_hexagonal_at_the_local_spacing(center, field):
+    # issue 12 defect 4: the radially warped lattice had median NN 8–10 % below s and |ψ6| 0.35–0.66 at 1°–20°
+    m = generate_mosaic(center, field, seed=5, jitter_fovea=0.0, jitter_periphery=0.0)
+    nn, psi6 = _local_order(m)
+    assert nn == pytest.approx(1.0, abs=0.03)
+    assert psi6 > 0.9
+
+
+def test_ten_degree_mosaic_is_hexagonal_at_every_eccentricity_and_follows_curcio():
+    m = generate_mosaic((0.0, 0.0), (10.0, 10.0), seed=1, jitter_fovea=0.0, jitter_periphery=0.0)
+    x, y = m.x_m * 1e3, m.y_m * 1e3
+    pts = np.column_stack([x, y])
+    d, nb = cKDTree(pts).query(pts, k=7)
+    ecc = np.hypot(x, y)
+    s = hex_spacing_mm(cone_density_mm2(ecc))
+    psi6 = np.abs(np.mean(np.exp(6j * np.arctan2(y[nb[:, 1:]] - y[:, None], x[nb[:, 1:]] - x[:, None])), axis=1))
+    edges_deg = np.array([0.0, 0.25, 0.5, 1.0, 2.0, 3.0, 4.0, 4.9])
+    edges = deg_to_mm(edges_deg)
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        ring = (ecc >= a) & (ecc < b)
+        assert np.median(d[ring, 1] / s[ring]) == pytest.approx(1.0, abs=0.03)
+        assert psi6[ring].mean() > 0.85
+        # density: cones per annulus against Curcio's ∫ D 2πr dr
+        r = np.linspace(a, b, 401)
+        expected = np.trapezoid(cone_density_mm2(r) * 2 * np.pi * r, r)
+        assert ring.sum() == pytest.approx(expected, rel=0.03)
