@@ -10,6 +10,7 @@ from fastapi.responses import Response
 from service.app.capture import capture
 from service.app.codecs import encode
 from service.app.display import display
+from service.app.pictures import View, picture_png
 from service.app.results import Result
 
 from ..responses import ERRORS, documented, inline, media_response, timing
@@ -25,23 +26,34 @@ _IMAGE = ("image/x-exr", "image/png")
 _DESCRIPTION = "the result: JSON (default), float32 OpenEXR or 8-bit PNG preview"
 
 
-def _respond(result: Result, fmt: str, name: str) -> Response:
+def _respond(result: Result, fmt: str, name: str, view: str = "preview", axes: bool = False) -> Response:
     headers = timing(result.timing_s)
     if fmt != "json":
         headers.update(inline(f"{name}.{fmt}"))
-    return media_response(encode(result, fmt), fmt, headers)
+    body = picture_png(result, view, axes) if fmt == "png" else encode(result, fmt)
+    return media_response(body, fmt, headers)
 
 
 @router.post(
     "/captures", responses=documented(CaptureResponse, _DESCRIPTION, _IMAGE, ERRORS), summary="Simulate a capture"
 )
 def create_capture(
-    body: CaptureRequest, request: Request, format: Format = Query("json", description="json, exr or png")
+    body: CaptureRequest,
+    request: Request,
+    format: Format = Query("json", description="json, exr or png"),
+    view: View = Query(
+        "preview",
+        description="png only: preview (the 8-bit image), figure (true colour or false colour with a colour bar, "
+        "scale bar in µm; the retina with an L/M/S legend) or std_error (the standard-error map)",
+    ),
+    axes: bool = Query(False, description="png figures: axes in µm on the sensor instead of a scale bar"),
 ) -> Response:
     """Image a scene with a sensor: the Monte Carlo imager integral per photosite, its standard error,
     and the sensor chain to the requested quantity."""
     with request.app.state.slots:
         result = capture(body, request.app.state.limits, output_format=format)
+        if format == "png" and view != "preview":
+            return _respond(result, format, "capture", view, axes)
     return _respond(result, format, "capture")
 
 

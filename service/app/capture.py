@@ -17,6 +17,7 @@ import numpy as np
 from sensor_models.ccd import Electronics
 from service.app.build import build_ccd, build_optics, build_scene
 from service.app.integration import QUANTITY_UNITS, check_cost, check_radiance_sign, run_imaging
+from service.app.pipeline_capture import pipeline_of, render_capture
 from service.app.requests import CaptureRequest
 from service.app.results import CaptureResult, RetinaCaptureResult
 from service.app.retina import capture_retina
@@ -47,6 +48,7 @@ def capture(
     t0 = time.perf_counter()
     limits = limits or get_settings()
     req = validated(CaptureRequest, request)
+    pipe = pipeline_of(req)  # output_quantity "rendered": the raw quantity the pipeline starts from
     if req.sensor.kind == "retina":
         return capture_retina(req, limits, output_format, t0)
     sensor = build_ccd(req.sensor)
@@ -66,7 +68,7 @@ def capture(
             "is placed by the optics' scene_distance_m",
         )
     scene = build_scene(req.scene, limits, camera=req.camera)
-    quantity = req.output_quantity
+    quantity = req.output_quantity if pipe is None else pipe.raw
     if quantity not in CCD_QUANTITIES:
         raise InputError(
             "output_quantity", f"{quantity!r} is not a CCD quantity; expected one of {', '.join(CCD_QUANTITIES)}"
@@ -117,7 +119,7 @@ def capture(
                 "std_error is the Monte Carlo error of the expected value, not the sensor's temporal noise"
             )
     t3 = time.perf_counter()
-    return CaptureResult(
+    result = CaptureResult(
         quantity=quantity,
         units=QUANTITY_UNITS[quantity],
         mean=mean,
@@ -128,6 +130,7 @@ def capture(
         timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0},
         std_error_dof=None if est.dof is None else np.asarray(est.dof).reshape(shape),
     )
+    return result if pipe is None else render_capture(result, sensor, pipe, t0)
 
 
 def _to_counts(responses, area_m2, sites, mean, se, throughput_sr, effective_exposure_s):

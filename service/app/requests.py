@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_serializer, model_validator
 
 from display_models.spec import DisplayRequestFields, DisplayScene
 from sensor_models.spec import CCDSensor, CharacterizationRequest
 from sensor_models.spec_retina import RetinaSensor
+from service.app.pipeline import PipelineSpec
 from service.engine.poisson import METHODS
 from service.engine.samplers import SAMPLER_NAMES
 
@@ -359,7 +360,14 @@ class SamplingSpec(Spec):
 
 
 OutputQuantity = Literal[
-    "filtered_radiance", "photons", "electrons", "collected_electrons", "dn", "isomerizations", "noisy_isomerizations"
+    "filtered_radiance",
+    "photons",
+    "electrons",
+    "collected_electrons",
+    "dn",
+    "rendered",
+    "isomerizations",
+    "noisy_isomerizations",
 ]
 
 
@@ -392,7 +400,23 @@ class CaptureRequest(Spec):
     exposure_s: float = Field(0.01, gt=0.0, le=3600.0, description="exposure (integration) time, seconds")
     shutter: ShutterSpec = Field(default_factory=ShutterSpec)
     sampling: SamplingSpec = Field(default_factory=SamplingSpec)
-    output_quantity: OutputQuantity = Field("filtered_radiance", description="which quantity to return")
+    output_quantity: OutputQuantity = Field(
+        "filtered_radiance",
+        description="which quantity to return; rendered: a picture through the camera pipeline (a CCD; see pipeline)",
+    )
+    pipeline: PipelineSpec | None = Field(
+        None,
+        description="camera pipeline to a picture (demosaic, white balance, colour correction, output space); "
+        'given without output_quantity it implies output_quantity "rendered"',
+    )
+
+    @model_serializer(mode="wrap")
+    def _without_absent_pipeline(self, handler):
+        # an absent pipeline is left out of dumps, so requests without one keep the bytes (EXR headers) they had
+        data = handler(self)
+        if isinstance(data, dict) and data.get("pipeline", 0) is None:
+            del data["pipeline"]
+        return data
 
 
 class DisplayRequest(DisplayRequestFields):
