@@ -183,13 +183,15 @@ def sfr(request, limits: Limits) -> SFRResult:
     t0 = time.perf_counter()
     req = validated(SFRRequest, request)
     reference = ref_name = None
+    pitch: float | None
+    side: float | None
     if req.capture is not None:
         res = _linear_capture(req.capture, limits)
-        sensor = req.capture.sensor
-        image, pitch, field = res.mean, sensor.pitch_m, "capture"
-        if len({c for row in build_ccd(sensor).cfa for c in row}) > 1:
+        ccd = build_ccd(req.capture.sensor)
+        image, pitch, field = res.mean, ccd.pitch_m, "capture"
+        if len(ccd.class_names) > 1:
             raise InputError("capture.sensor.cfa", "the e-SFR measures one channel: use a monochrome sensor")
-        side = float(np.sqrt(build_ccd(sensor).effective_fill_factor))
+        side = float(np.sqrt(ccd.effective_fill_factor))
     else:
         assert req.image is not None
         n = sum(len(r) for r in req.image)
@@ -367,10 +369,9 @@ def color_checker(request, limits: Limits) -> ColorCheckerResult:
     wl, e, refl, names = chart_data(pipe.illuminant)
     # absolute radiance: the illuminant scaled so the perfect reflector has the stated luminance
     km = float(colour.constants.CONSTANT_K_M)
-    ybar = np.asarray(
-        colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(colour.SpectralShape(380, 780, 5)).values
-    )[:, 1]
-    scale = req.white_luminance_cd_m2 / (km * float(np.sum(e * ybar) * 5.0))
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    ybar = np.interp(wl, np.asarray(cmfs.wavelengths), np.asarray(cmfs.values)[:, 1])
+    scale = req.white_luminance_cd_m2 / (km * float(np.sum(e * ybar) * (wl[1] - wl[0])))
     white_req = _patch_request(sensor_spec, wl, e * scale, req, req.seed)
     white_req["output_quantity"] = "electrons"
     white = capture(white_req, limits)

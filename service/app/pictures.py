@@ -60,7 +60,7 @@ def picture_png(result: Result, view: str = "preview", axes: bool = False) -> by
         return plots.capture_figure_png(result.encoded, pitch, title, "", rgb=True, axes=axes)
     sensor = build_ccd(CCDSensor(**{k: v for k, v in sensor_spec.items() if k != "preset"}))
     if result.quantity in ("electrons", "dn") and len(sensor.class_names) > 1:
-        pipe = PipelineSpec(raw=result.quantity)
+        pipe = PipelineSpec(raw="dn" if result.quantity == "dn" else "electrons")
         pattern, fit = colour_fit_for(sensor, pipe)
         raw, raw_se = raw_electrons(result.mean, result.std_error, result.quantity, sensor)
         out = render(raw, raw_se, pattern, pipe, fit)

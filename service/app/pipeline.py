@@ -13,7 +13,8 @@ Steps, in order (each with its parameters in ``plan.pipeline``):
    24 patches of the ColorChecker (colour-science's ``ColorChecker N Ohta`` reflectances) under the illuminant:
    camera responses c_k = Σ E(λ) ρ(λ) η_k(λ) λ Δλ (photoelectrons, so weighted by λ), targets
    XYZ = Σ E ρ x̄ Δλ normalised to the perfect reflector's Y = 1 and chromatically adapted (CAT02) to the
-   output's white point.  The fit error (ΔE2000 of the fitted patches, RMS XYZ residual) is in the plan.
+   output's white point (D65 for all three outputs).  The fit error (ΔE2000 of the fitted patches, RMS XYZ
+   residual) is in the plan.
 5. **output** — linear sRGB or Display P3 (IEC 61966-2-1 primaries / DCI-P3 primaries, D65) or linear XYZ,
    scaled so ``white_level_e`` electrons (of the white-balanced green channel) give Y = 1, then encoded with
    the colour space's transfer function for PNG (the sRGB curve for both RGB spaces; XYZ previews as sRGB).
@@ -42,7 +43,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.ndimage import convolve
 
 from service.engine.errors import InputError
@@ -118,7 +119,8 @@ class PipelineSpec(BaseModel):
         "null = auto: the 99th percentile of the rendered Y becomes 1",
     )
 
-    def model_post_init(self, context: Any) -> None:
+    @model_validator(mode="after")
+    def _gains(self) -> PipelineSpec:
         if self.white_balance == "gains":
             if self.wb_gains is None or set(self.wb_gains) != {"R", "G", "B"}:
                 raise ValueError("white_balance 'gains' needs wb_gains with R, G and B")
@@ -126,25 +128,28 @@ class PipelineSpec(BaseModel):
                 raise ValueError("wb_gains must be positive")
         elif self.wb_gains is not None:
             raise ValueError("wb_gains are used only with white_balance 'gains'")
+        return self
 
 
 # ------------------------------------------------------------------------------------------------ colour data
-def _illuminant(name: str, shape: Any) -> np.ndarray:
-    colour = colour_science()
-    if name not in colour.SDS_ILLUMINANTS:
-        raise InputError("pipeline.illuminant", f"unknown illuminant {name!r}; use a colour-science name: D65, A, F2…")
-    return np.asarray(colour.SDS_ILLUMINANTS[name].copy().align(shape).values, dtype=np.float64)
+def _linear(sd: Any, wl: np.ndarray) -> np.ndarray:
+    """A colour-science spectral distribution joined linearly between its samples (as the capture's spectra are)."""
+    return np.interp(wl, np.asarray(sd.wavelengths, dtype=np.float64), np.asarray(sd.values, dtype=np.float64))
 
 
 def chart_data(illuminant: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
-    """Wavelengths (nm, 5 nm from 380 to 780), the illuminant's relative SPD on them, the 24 reflectances
-    (24, n) of the ColorChecker and the patch names, in chart order."""
+    """Wavelengths (nm, every 1 nm from 380 to 780), the illuminant's relative SPD on them, the 24 reflectances
+    (24, n) of the ColorChecker and the patch names, in chart order: colour-science's data joined linearly, so
+    that sums over the 1 nm grid are the integrals the capture computes of the same tables."""
     colour = colour_science()
+    if illuminant not in colour.SDS_ILLUMINANTS:
+        raise InputError(
+            "pipeline.illuminant", f"unknown illuminant {illuminant!r}; use a colour-science name: D65, A, F2…"
+        )
     sds = colour.SDS_COLOURCHECKERS[COLORCHECKER]
-    shape = colour.SpectralShape(380, 780, 5)
-    wl = np.asarray(shape.wavelengths, dtype=np.float64)
-    refl = np.array([np.asarray(sd.copy().align(shape).values, dtype=np.float64) for sd in sds.values()])
-    return wl, _illuminant(illuminant, shape), refl, list(sds.keys())
+    wl = np.arange(380.0, 781.0, 1.0)
+    refl = np.array([_linear(sd, wl) for sd in sds.values()])
+    return wl, _linear(colour.SDS_ILLUMINANTS[illuminant], wl), refl, list(sds.keys())
 
 
 def camera_responses(qe: list[Spectrum], wl: np.ndarray, radiance: np.ndarray) -> np.ndarray:
@@ -154,17 +159,18 @@ def camera_responses(qe: list[Spectrum], wl: np.ndarray, radiance: np.ndarray) -
 
 
 def _xyz(wl: np.ndarray, radiance: np.ndarray) -> np.ndarray:
-    colour = colour_science()
-    cmfs = colour.MSDS_CMFS[_CMFS].copy().align(colour.SpectralShape(float(wl[0]), float(wl[-1]), float(wl[1] - wl[0])))
-    return np.asarray(radiance @ np.asarray(cmfs.values, dtype=np.float64), dtype=np.float64)
+    cmfs = colour_science().MSDS_CMFS[_CMFS]
+    w = np.asarray(cmfs.wavelengths, dtype=np.float64)
+    bar = np.stack([np.interp(wl, w, np.asarray(cmfs.values)[:, i]) for i in range(3)], axis=1)
+    return np.asarray(radiance @ bar, dtype=np.float64)
 
 
 def _white_xyz(space: str | None, illuminant_white: np.ndarray) -> np.ndarray:
-    """XYZ (Y = 1) of the output's white: the colourspace's white point, or the illuminant's for XYZ output."""
+    """XYZ (Y = 1) of the output's white: the colourspace's white point; D65 for XYZ output (every output is
+    D65-adapted, so the three describe the same colours)."""
     colour = colour_science()
-    if space is None:
-        return illuminant_white / illuminant_white[1]
-    return np.asarray(colour.xy_to_XYZ(colour.RGB_COLOURSPACES[space].whitepoint), dtype=np.float64)
+    xy = colour.RGB_COLOURSPACES["sRGB" if space is None else space].whitepoint
+    return np.asarray(colour.xy_to_XYZ(xy), dtype=np.float64)
 
 
 def xyz_to_lab(xyz: np.ndarray, white_xyz: np.ndarray) -> np.ndarray:
@@ -279,13 +285,48 @@ def _masks(shape: tuple[int, int], pattern: str) -> np.ndarray:
     return m
 
 
+def _reflect(i: int, n: int) -> int:
+    """numpy's "reflect" padding of index ``i`` on an axis of length ``n`` ≥ 2 (…, 2, 1, 0, 1, 2, …)."""
+    period = 2 * (n - 1)
+    i = abs(i) % period
+    return period - i if i >= n else i
+
+
+_H_G = np.array([[0, 1, 0], [1, 4, 1], [0, 1, 0]], dtype=np.float64) / 4
+_H_RB = np.array([[1, 2, 1], [2, 4, 2], [1, 2, 1]], dtype=np.float64) / 4
+PAD = 4  # photosites of mirror padding around the mosaic before demosaicing (even: keeps the Bayer phase)
+
+
 def _bilinear_variance(var: np.ndarray, masks: np.ndarray) -> np.ndarray:
-    """Variance of colour-demosaicing's bilinear interpolation of independent photosites: the squared kernels
-    applied to each class's masked variance (same boundary mode, scipy's 'reflect')."""
-    h_g = np.array([[0, 1, 0], [1, 4, 1], [0, 1, 0]], dtype=np.float64) / 4
-    h_rb = np.array([[1, 2, 1], [2, 4, 2], [1, 2, 1]], dtype=np.float64) / 4
-    out = [convolve(var * masks[k], (h_g if k == 1 else h_rb) ** 2) for k in range(3)]
-    return np.stack(out, axis=-1)
+    """Variance of colour-demosaicing's bilinear interpolation of the mirror-padded mosaic, for independent
+    photosites: Σ_j J_pj² var_j.  Inside, J is the kernel (squared kernels convolved with each class's masked
+    variance); on the outermost rows and columns a photosite and its mirror image fall under the same kernel, so
+    their weights add before squaring (computed photosite by photosite there)."""
+    h, w = var.shape
+    out = np.empty((h, w, 3))
+    border = sorted({(r, c) for r in (0, h - 1) for c in range(w)} | {(r, c) for c in (0, w - 1) for r in range(h)})
+    for k in range(3):
+        kern = _H_G if k == 1 else _H_RB
+        mv = var * masks[k]
+        plane = convolve(mv, kern**2, mode="mirror")
+        for r, c in border:
+            acc: dict[tuple[int, int], float] = {}
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    src = (_reflect(r + dy, h), _reflect(c + dx, w))
+                    if masks[k][src]:
+                        acc[src] = acc.get(src, 0.0) + kern[dy + 1, dx + 1]
+            plane[r, c] = sum(wt * wt * var[src] for src, wt in acc.items())
+        out[..., k] = plane
+    return out
+
+
+def _demosaic(wb: np.ndarray, pattern: str, method: str) -> np.ndarray:
+    """colour-demosaicing's ``method`` on the mosaic mirror-padded by :data:`PAD` photosites (so every output
+    photosite has full neighbourhoods of its own mosaic; the library's own boundary drops them), cropped back."""
+    padded = np.pad(wb, PAD, mode="reflect")
+    full = np.asarray(getattr(_demosaicing(), DEMOSAIC[method])(padded, pattern), dtype=np.float64)
+    return full.reshape(*padded.shape, 3)[PAD:-PAD, PAD:-PAD]
 
 
 def render(
@@ -319,7 +360,7 @@ def render(
             gains = fit.gains
         elif spec.white_balance == "gains":
             assert spec.wb_gains is not None
-            gains = np.array([spec.wb_gains[c] for c in "RGB"], dtype=np.float64)
+            gains = np.array([spec.wb_gains["R"], spec.wb_gains["G"], spec.wb_gains["B"]], dtype=np.float64)
         else:
             means = np.array([raw[masks[k]].mean() if masks[k].any() else 0.0 for k in range(3)])
             if not np.all(means > 0):
@@ -329,25 +370,24 @@ def render(
         g_map = np.tensordot(gains, masks.astype(np.float64), axes=1)
         wb = raw * g_map
         wb_var = var * g_map**2
-        demosaic = getattr(_demosaicing(), DEMOSAIC[spec.demosaic])
-        cam = np.asarray(demosaic(wb, pattern), dtype=np.float64).reshape(*raw.shape, 3)
+        if min(raw.shape) < 2:
+            raise InputError("sensor.rows", "demosaicing a Bayer mosaic needs at least 2 rows and 2 columns")
+        cam = _demosaic(wb, pattern, spec.demosaic)
         cam_var = _bilinear_variance(wb_var, masks)
         steps["demosaic"] = {
             "method": spec.demosaic,
             "pattern": pattern,
+            "boundary": f"mosaic mirror-padded by {PAD} photosites (Bayer phase kept) before demosaicing",
             "std_error": "exact propagation (independent photosites)"
             if spec.demosaic == "bilinear"
             else "propagated with the bilinear weights (an approximation for this method)",
         }
         m = fit.matrix if spec.colour_correction else np.eye(3)
-        xyz = cam @ m.T
-        xyz_var = cam_var @ (m**2).T
+        # camera channels are independent (disjoint photosites for bilinear); the output channels are not, so the
+        # variance goes through the product of the matrices at once
+        total = m if space is None else np.linalg.inv(output_to_xyz(space)) @ m
         steps["colour_correction"] = fit.summary() if spec.colour_correction else {"matrix": None}
-        if space is None:
-            lin, lin_var = xyz, xyz_var
-        else:
-            to_rgb = np.linalg.inv(output_to_xyz(space))
-            lin, lin_var = xyz @ to_rgb.T, xyz_var @ (to_rgb**2).T
+        lin, lin_var = cam @ total.T, cam_var @ (total**2).T
     y = (lin @ output_to_xyz(space).T)[..., 1] if space is not None else lin[..., 1]
     if spec.white_level_e is not None:
         white_e, how = spec.white_level_e, "given"
