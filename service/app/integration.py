@@ -15,6 +15,7 @@ import numpy as np
 from service.engine.errors import InputError, LimitError
 from service.engine.imaging import make_integrand, plan_imaging
 from service.engine.integrator import integrate_function
+from service.engine.kernels import integrate_plan_area
 from service.engine.limits import Limits
 from service.engine.pooling import neighbour_sum_for
 from service.engine.samplers import make_sampler
@@ -155,22 +156,29 @@ def integrate_plan(
     pooled = iplan.dims > 0 and not sampler.deterministic
     neighbour_sum = neighbour_sum_for(sites) if pooled else None
     t1 = time.perf_counter()
-    est = integrate_function(
-        integrand,
-        sites.count,
-        sampler,
-        n,
-        r,
-        iplan.dims,
-        sampling.seed + seed_offset,
-        channels=channels,
-        tile_samples=limits.tile_samples,
-        workers=limits.workers,
-        target_rel_error=sampling.target_rel_error if adaptive else None,
-        max_rounds=rounds,
-        rel_floor=error_floor(scene) if rel_floor is None else rel_floor,
-        neighbour_sum=neighbour_sum,
-    )
+    est = None
+    if limits.compiled_kernels and not adaptive and iplan.dims > 0:  # the fused kernel where it applies
+        est = integrate_plan_area(
+            scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
+            output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
+        )  # fmt: skip
+    if est is None:
+        est = integrate_function(
+            integrand,
+            sites.count,
+            sampler,
+            n,
+            r,
+            iplan.dims,
+            sampling.seed + seed_offset,
+            channels=channels,
+            tile_samples=limits.tile_samples,
+            workers=limits.workers,
+            target_rel_error=sampling.target_rel_error if adaptive else None,
+            max_rounds=rounds,
+            rel_floor=error_floor(scene) if rel_floor is None else rel_floor,
+            neighbour_sum=neighbour_sum,
+        )
     elapsed = time.perf_counter() - t1
     if iplan.dims == 0:
         est.std_error = np.zeros_like(est.mean)

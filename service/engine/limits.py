@@ -42,6 +42,14 @@ class Limits(BaseModel):
         description="Samples processed per integration tile; bounds working memory (about 48 bytes per sample).",
     )
     workers: int = Field(2, ge=1, description="Threads the integrator runs tiles on.")
+    compiled_kernels: bool = Field(
+        True,
+        description=(
+            "Integrate with the compiled numba kernels (service.engine.kernels) where they apply (box photosites, "
+            "contact imaging, an analytic scene, only the area sampled); false: always the numpy reference path. "
+            "Both give the same bytes."
+        ),
+    )
     max_pattern_points: int = Field(
         1 << 20, ge=1, description="Most points in one sampling pattern (POST /v1/sampling/patterns)."
     )
