@@ -33,7 +33,13 @@ PITCH = 5e-6
 
 def _edge_case(rows=64, columns=16):
     angle, contrast, centre = 5.0, 0.5, (3e-7, -2e-7)
-    scene = {"kind": "slanted_edge", "angle_deg": angle, "contrast": contrast, "center_m": list(centre)}
+    scene = {
+        "kind": "slanted_edge",
+        "angle_deg": angle,
+        "contrast": contrast,
+        "mean_radiance": 1.0,
+        "center_m": list(centre),
+    }
     a = math.radians(angle)
     x0, x1, y0, y1 = pixel_boxes(rows, columns, PITCH)
     f = half_plane_box_fraction(math.cos(a), -math.sin(a), *centre, x0, x1, y0, y1)

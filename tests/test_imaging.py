@@ -110,7 +110,13 @@ def test_uniform_scene_through_thin_lens_shows_exact_relative_illumination():
 
 
 def test_thin_lens_electrons_on_axis_equal_the_photon_count():
-    optics = {"kind": "thin_lens", "focal_length_m": 0.05, "f_number": 4.0, "scene_distance_m": 3.0}
+    optics = {
+        "kind": "thin_lens",
+        "focal_length_m": 0.05,
+        "f_number": 4.0,
+        "scene_distance_m": 3.0,
+        "focus_distance_m": "infinity",
+    }
     r = cap(
         {"kind": "uniform", "radiance": 0.02},
         rows=2,
@@ -429,7 +435,13 @@ def test_f_numbers_from_half_to_64(N):
         {"kind": "uniform", "radiance": 1.0},
         rows=2,
         columns=2,
-        optics={"kind": "thin_lens", "focal_length_m": 0.05, "f_number": N, "scene_distance_m": 2.0},
+        optics={
+            "kind": "thin_lens",
+            "focal_length_m": 0.05,
+            "f_number": N,
+            "scene_distance_m": 2.0,
+            "focus_distance_m": "infinity",
+        },
         quantity="electrons",
     )
     a = 0.05 / (2 * N)

@@ -129,7 +129,12 @@ def test_grid_sampler_converges_to_the_box_integral_without_aliasing():
             np.mean(
                 (
                     _capture(
-                        {"kind": "zone_plate", "k": k}, sampler="grid", spp=n, rows=rows, columns=cols, pitch=pitch
+                        {"kind": "zone_plate", "k": k, "amplitude": 1.0, "offset": 0.0},
+                        sampler="grid",
+                        spp=n,
+                        rows=rows,
+                        columns=cols,
+                        pitch=pitch,
                     ).mean
                     - exact
                 )
@@ -150,7 +155,7 @@ def _rmse_slope(sampler, ns, k=3e8, rows=32, cols=32, pitch=5e-6, trials=3):
             np.mean(
                 (
                     _capture(
-                        {"kind": "zone_plate", "k": k},
+                        {"kind": "zone_plate", "k": k, "amplitude": 1.0, "offset": 0.0},
                         sampler=sampler,
                         spp=n,
                         rows=rows,

@@ -44,9 +44,10 @@ def get_scene(name: str) -> Response:
 @router.post("/assets", status_code=201, responses=_ERRORS, summary="Upload a file a 3-D scene may reference")
 async def upload_asset(
     request: Request,
-    format: Literal["png", "jpeg", "exr", "obj", "ply", "spd"] | None = Query(
+    format: Literal["png", "jpeg", "exr", "tiff", "npy", "npz", "obj", "ply", "spd"] | None = Query(
         None,
-        description="png, jpeg, exr (textures, environment maps), obj, ply (meshes), "
+        description="png, jpeg, exr (textures, environment maps, image scenes), tiff, npy, npz (image scenes), "
+        "obj, ply (meshes), "
         "spd (spectrum: 'wavelength_nm value' lines); binary formats are "
         "recognised from their content",
     ),

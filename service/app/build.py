@@ -14,6 +14,8 @@ from colour.constants import CONSTANT_K_M
 from display_models.build import build_scene as build_display_scene
 from sensor_models.ccd import CCD, from_spec
 from service.app.images import image_code_values
+from service.app.scene_data import build_color_checker, build_image_scene
+from service.app.scene_specs import DEFAULT_GREY_RADIANCE
 from service.app.settings import get_settings
 from service.engine import scenes as sc
 from service.engine import spectra
@@ -74,22 +76,36 @@ def build_scene(spec, limits: Limits, camera=None) -> sc.Scene:
         except InputError as exc:
             raise type(exc)("scene." + exc.field, exc.message) from None
         return build_display_scene(spec, code)
+    if spec.kind in ("image", "color_checker"):
+        image, info = build_image_scene(spec, limits) if spec.kind == "image" else build_color_checker(spec)
+        image.info = info
+        return image
     scene: sc.Scene
+    # a level left out is DEFAULT_GREY_RADIANCE (≈ 100 cd/m²) for a grey scene, 1 (× the spectrum) with a spectrum
+    unit = 1.0 if getattr(spec, "spectrum", None) is not None else DEFAULT_GREY_RADIANCE
+
+    def level(value: float | None, times: float = 1.0) -> float:
+        return unit * times if value is None else value
+
     if spec.kind == "uniform":
-        scene = sc.Uniform(spec.radiance)
+        scene = sc.Uniform(level(spec.radiance))
     elif spec.kind == "zone_plate":
-        scene = sc.ZonePlate(k=spec.k, amplitude=spec.amplitude, offset=spec.offset)
+        scene = sc.ZonePlate(k=spec.k, amplitude=level(spec.amplitude), offset=level(spec.offset))
     elif spec.kind == "checkerboard":
-        scene = sc.Checkerboard(square_m=spec.square_m, phase_m=tuple(spec.phase_m), low=spec.low, high=spec.high)
+        scene = sc.Checkerboard(
+            square_m=spec.square_m, phase_m=tuple(spec.phase_m), low=spec.low, high=level(spec.high, 2.0)
+        )
     elif spec.kind == "slanted_edge":
         scene = sc.SlantedEdge(
             angle_deg=spec.angle_deg,
             contrast=spec.contrast,
-            mean_radiance=spec.mean_radiance,
+            mean_radiance=level(spec.mean_radiance),
             center_m=tuple(spec.center_m),
         )
     elif spec.kind == "grating":
-        scene = sc.Grating(spec.frequency_cycles_per_m, spec.angle_deg, spec.amplitude, spec.offset, spec.phase_rad)
+        scene = sc.Grating(
+            spec.frequency_cycles_per_m, spec.angle_deg, level(spec.amplitude), level(spec.offset), spec.phase_rad
+        )
     else:  # pragma: no cover - the schema forbids it
         raise InputError("scene.kind", f"unknown scene kind {spec.kind!r}")
     if getattr(spec, "flicker", None) is not None:
@@ -102,12 +118,14 @@ def build_scene(spec, limits: Limits, camera=None) -> sc.Scene:
 
 
 def build_optics(spec, sensor) -> Contact | Pinhole | ThinLens:
-    """Contact imaging (``spec`` None, the sensor's collection cone) or a pinhole / thin lens."""
+    """Contact imaging (``spec`` None, the sensor's collection cone) or a pinhole / thin lens (focused on the
+    scene plane unless ``focus_distance_m`` says otherwise)."""
     if spec is None:
         return Contact(sensor.f_number)
     if spec.kind == "pinhole":
         return Pinhole(spec.focal_length_m, spec.f_number, spec.scene_distance_m)
-    focus = math.inf if spec.focus_distance_m is None else spec.focus_distance_m
+    f = spec.focus_distance_m
+    focus = spec.scene_distance_m if f is None else (math.inf if f == "infinity" else float(f))
     return ThinLens(spec.focal_length_m, spec.f_number, focus, spec.scene_distance_m)
 
 

@@ -18,6 +18,7 @@ from sensor_models.ccd import Electronics
 from service.app.build import build_ccd, build_optics, build_scene
 from service.app.integration import QUANTITY_UNITS, check_cost, check_radiance_sign, run_imaging
 from service.app.pipeline_capture import pipeline_of, render_capture
+from service.app.plan_warnings import counts_warnings, imaging_warnings
 from service.app.requests import CaptureRequest
 from service.app.results import CaptureResult, RetinaCaptureResult
 from service.app.retina import capture_retina
@@ -98,18 +99,26 @@ def capture(
     )
     if three_d:
         scene.annotate_plan(plan, responses)
-    t2 = time.perf_counter()
+    if getattr(scene, "info", None):
+        plan["scene"] = scene.info
     shape = (sensor.rows, sensor.columns)
+    plan["warnings"] += imaging_warnings(
+        scene, optics, sensor.pitch_m, shape, responses, est, req.sampling, diffraction
+    )
+    t2 = time.perf_counter()
     mean = est.mean.reshape(shape)
     se = est.std_error.reshape(shape)
     if quantity != "filtered_radiance":
         mean, se = _to_counts(
             responses, sensor.active_area_m2, sites, mean, se, optics.throughput_sr, shutter.effective_exposure_s
         )
+        if quantity != "photons":
+            plan["warnings"] += counts_warnings(sensor, mean, req.exposure_s, quantity)
         if quantity in ("collected_electrons", "dn"):
             stages = Electronics(**req.sensor.electronics.model_dump())
             rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([req.sampling.seed, 0xCCD])))
-            charge = sensor.collect(mean, req.exposure_s, rng, stages)
+            # expected charge is non-negative; a closed form may round to −1e−20 (Poisson needs λ ≥ 0)
+            charge = sensor.collect(np.maximum(mean, 0.0), req.exposure_s, rng, stages)
             if quantity == "dn":
                 mean = sensor.read_out(charge, rng, stages)
                 se = se * sensor.conversion_gain_dn_per_e

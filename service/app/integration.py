@@ -252,6 +252,7 @@ def run_imaging(
         "optics": optics_summary(optics),
         "shutter": {"kind": shutter.kind, "effective_exposure_s": shutter.effective_exposure_s},
         "notes": [],
+        "warnings": [],
     }
     if not contact:
         plan["notes"].append(

@@ -17,6 +17,7 @@ from display_models.spec import DisplayRequestFields, DisplayScene
 from sensor_models.spec import CCDSensor, CharacterizationRequest
 from sensor_models.spec_retina import RetinaSensor
 from service.app.pipeline import PipelineSpec
+from service.app.scene_specs import DEFAULT_GREY_RADIANCE, ColorCheckerScene, ImageScene
 from service.engine.poisson import METHODS
 from service.engine.samplers import SAMPLER_NAMES
 
@@ -28,11 +29,13 @@ __all__ = [
     "CameraSpec",
     "CaptureRequest",
     "CheckerboardScene",
+    "ColorCheckerScene",
     "DisplayRequest",
     "FilterSpec",
     "FlickerSpec",
     "GratingScene",
     "IlluminantSpectrum",
+    "ImageScene",
     "MITSUBA_BUILTINS",
     "MitsubaScene",
     "MosaicRequest",
@@ -63,6 +66,11 @@ class Spec(BaseModel):
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Radiance = Annotated[float, Field(ge=0.0, le=1e12, description="spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹")]
 Length = Annotated[float, Field(gt=0.0, le=10.0, description="metres")]
+#: the description of a level whose default is DEFAULT_GREY_RADIANCE (grey) or 1 (with a spectrum)
+_LEVEL = (
+    f"; default {DEFAULT_GREY_RADIANCE:g} W·sr⁻¹·m⁻²·nm⁻¹ ≈ 100 cd/m² (about an indoor scene) for a grey scene, "
+    "1 with a spectrum"
+)
 Coord = Annotated[float, Field(ge=-10.0, le=10.0, description="metres")]
 
 
@@ -159,7 +167,9 @@ class UniformScene(SceneCommon):
     """Uniform field."""
 
     kind: Literal["uniform"]
-    radiance: Radiance = Field(1.0, description="spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹ (grey: flat over the band)")
+    radiance: Radiance | None = Field(
+        None, description="spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹ (grey: flat over the band)" + _LEVEL
+    )
 
 
 class ZonePlateScene(SceneCommon):
@@ -167,8 +177,8 @@ class ZonePlateScene(SceneCommon):
 
     kind: Literal["zone_plate"]
     k: float = Field(3e9, ge=0.0, le=1e16, description="chirp rate in rad/m²; local frequency k·r/π cycles/m")
-    amplitude: float = Field(1.0, ge=-1e12, le=1e12, description="W·sr⁻¹·m⁻²·nm⁻¹")
-    offset: float = Field(0.0, ge=-1e12, le=1e12, description="W·sr⁻¹·m⁻²·nm⁻¹")
+    amplitude: float | None = Field(None, ge=-1e12, le=1e12, description="W·sr⁻¹·m⁻²·nm⁻¹" + _LEVEL)
+    offset: float | None = Field(None, ge=-1e12, le=1e12, description="W·sr⁻¹·m⁻²·nm⁻¹" + _LEVEL)
 
 
 class CheckerboardScene(SceneCommon):
@@ -180,7 +190,9 @@ class CheckerboardScene(SceneCommon):
         (0.0, 0.0), description="(x, y) of a bright square's lower-left corner, metres"
     )
     low: Radiance = Field(0.0, description="dark-square spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹")
-    high: Radiance = Field(1.0, description="bright-square spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹")
+    high: Radiance | None = Field(
+        None, description="bright-square spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹; default twice the level" + _LEVEL
+    )
 
 
 class SlantedEdgeScene(SceneCommon):
@@ -189,7 +201,7 @@ class SlantedEdgeScene(SceneCommon):
     kind: Literal["slanted_edge"]
     angle_deg: float = Field(5.0, ge=-360.0, le=360.0, description="tilt from vertical, degrees clockwise")
     contrast: float = Field(0.5, ge=0.0, le=1.0, description="Michelson contrast (high − low)/(high + low)")
-    mean_radiance: Radiance = Field(1.0, description="(high + low)/2, W·sr⁻¹·m⁻²·nm⁻¹")
+    mean_radiance: Radiance | None = Field(None, description="(high + low)/2, W·sr⁻¹·m⁻²·nm⁻¹" + _LEVEL)
     center_m: tuple[Coord, Coord] = Field((0.0, 0.0), description="a point on the edge (x, y), metres")
 
 
@@ -199,8 +211,8 @@ class GratingScene(SceneCommon):
     kind: Literal["grating"]
     frequency_cycles_per_m: float = Field(1e5, ge=0.0, le=1e10, description="spatial frequency, cycles/m")
     angle_deg: float = Field(0.0, ge=-360.0, le=360.0, description="direction of the wave vector from +x, degrees")
-    amplitude: float = Field(0.5, ge=-1e12, le=1e12, description="W·sr⁻¹·m⁻²·nm⁻¹")
-    offset: float = Field(0.5, ge=-1e12, le=1e12, description="W·sr⁻¹·m⁻²·nm⁻¹")
+    amplitude: float | None = Field(None, ge=-1e12, le=1e12, description="W·sr⁻¹·m⁻²·nm⁻¹" + _LEVEL)
+    offset: float | None = Field(None, ge=-1e12, le=1e12, description="W·sr⁻¹·m⁻²·nm⁻¹" + _LEVEL)
     phase_rad: float = Field(0.0, ge=-1e3, le=1e3, description="radians")
 
 
@@ -243,7 +255,15 @@ class MitsubaScene(Spec):
 
 
 SceneSpec = Annotated[
-    UniformScene | ZonePlateScene | CheckerboardScene | SlantedEdgeScene | GratingScene | DisplayScene | MitsubaScene,
+    UniformScene
+    | ZonePlateScene
+    | CheckerboardScene
+    | SlantedEdgeScene
+    | GratingScene
+    | DisplayScene
+    | MitsubaScene
+    | ImageScene
+    | ColorCheckerScene,
     Field(discriminator="kind"),
 ]
 
@@ -295,14 +315,26 @@ class ThinLensOptics(Spec):
     kind: Literal["thin_lens"]
     focal_length_m: float = Field(0.05, gt=0.0, le=10.0, description="metres")
     f_number: float = Field(2.8, ge=0.5, le=1000.0, description="focal length / entrance pupil diameter")
-    focus_distance_m: float | None = Field(None, gt=0.0, le=1e9, description="metres; null = infinity")
+    focus_distance_m: float | Literal["infinity"] | None = Field(
+        None, description='metres, or "infinity"; null = the scene distance (the scene plane in focus)'
+    )
     scene_distance_m: float = Field(1.0, gt=0.0, le=1e9, description="distance of the scene plane, metres")
     diffraction: bool = Field(False, description="apply the Airy PSF of the working f-number at each wavelength")
 
     @model_validator(mode="after")
     def _focus(self):
-        if self.focus_distance_m is not None and self.focus_distance_m <= self.focal_length_m:
-            raise ValueError("focus_distance_m must exceed focal_length_m (a real image)")
+        f = self.focus_distance_m
+        if isinstance(f, float) and not (0.0 < f <= 1e9):
+            raise ValueError("focus_distance_m must be in (0, 1e9] metres")
+        if (self.scene_distance_m if f is None else f) != "infinity" and (
+            (self.scene_distance_m if f is None else f) <= self.focal_length_m
+        ):
+            raise ValueError(
+                "focus_distance_m must exceed focal_length_m (a real image)"
+                if f is not None
+                else "the scene plane (focused on by default) must lie beyond focal_length_m; "
+                'give focus_distance_m ("infinity" or metres)'
+            )
         return self
 
 
@@ -397,7 +429,13 @@ class CaptureRequest(Spec):
     camera: CameraSpec | None = Field(
         None, description="3-D scenes only: camera pose in metres (null: the scene's own camera)"
     )
-    exposure_s: float = Field(0.01, gt=0.0, le=3600.0, description="exposure (integration) time, seconds")
+    exposure_s: float = Field(
+        0.005,
+        gt=0.0,
+        le=3600.0,
+        description="exposure (integration) time, seconds; the default 5 ms keeps the default sensor (20 000 e⁻ "
+        "well) below full well on the default scenes (≈ 100 cd/m², peaks 200 cd/m²)",
+    )
     shutter: ShutterSpec = Field(default_factory=ShutterSpec)
     sampling: SamplingSpec = Field(default_factory=SamplingSpec)
     output_quantity: OutputQuantity = Field(

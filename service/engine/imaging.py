@@ -480,7 +480,7 @@ def make_integrand(
             if isinstance(optics, ThinLens) and plan.direction_closed_form:
                 h = np.hypot(xs, ys)
                 w = disk_irradiance_factor(h, optics.image_distance_m, optics.pupil_radius_m) / optics.throughput_sr
-                return xs * optics.magnification, ys * optics.magnification, w
+                return xs * optics.scene_per_sensor, ys * optics.scene_per_sensor, w
             if isinstance(optics, ThinLens):
                 return optics.map(xs, ys, ud)
             return optics.map(xs, ys)

@@ -32,6 +32,11 @@ class Limits(BaseModel):
         1024 * 1024, ge=1, description="Most numbers per array in a JSON response (use format=exr beyond)."
     )
     max_display_pixels: int = Field(2048 * 2048, ge=1, description="Most input pixels in a displayed image.")
+    max_scene_image_values: int = Field(
+        16384 * 16384,
+        ge=1,
+        description="Most values (pixels × channels) of an image scene (its box integrals are streamed in bands).",
+    )
     max_samples_per_pixel: int = Field(65536, ge=1, description="Most samples per photosite.")
     max_cones: int = Field(
         1_000_000, ge=1, description="Most cones in a retina mosaic (estimated from the density before generating it)."

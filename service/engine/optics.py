@@ -131,7 +131,14 @@ class ThinLens:
 
     @property
     def magnification(self) -> float:
-        """Scene metres per sensor metre for points on the focus plane, presented upright (d/s_i at focus)."""
+        """Lateral magnification m = image size / object size = s_i/d of the scene plane at distance d along
+        the chief rays (dimensionless; < 1 for a camera, and s_i/s_o = f/(s_o − f) when the scene is in
+        focus); captures are presented upright, so it is reported positive."""
+        return self.image_distance_m / self.scene_distance_m
+
+    @property
+    def scene_per_sensor(self) -> float:
+        """Scene-plane metres per sensor metre along the chief rays, 1/magnification = d/s_i."""
         return self.scene_distance_m / self.image_distance_m
 
     def blur_diameter_m(self) -> float:
@@ -241,7 +248,12 @@ class Pinhole:
 
     @property
     def magnification(self) -> float:
-        """Scene metres per sensor metre, d/f."""
+        """Lateral magnification m = image size / object size = f/d (dimensionless; < 1 for a camera)."""
+        return self.focal_length_m / self.scene_distance_m
+
+    @property
+    def scene_per_sensor(self) -> float:
+        """Scene-plane metres per sensor metre, 1/magnification = d/f."""
         return self.scene_distance_m / self.focal_length_m
 
     def map(

@@ -26,6 +26,7 @@ import os
 import re
 import tempfile
 import threading
+import zipfile
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -47,8 +48,28 @@ __all__ = [
     "store",
 ]
 
-FORMATS = {"png": "image", "jpeg": "image", "exr": "image", "obj": "mesh", "ply": "mesh", "spd": "spectrum"}
-EXTENSIONS = {"png": ".png", "jpeg": ".jpg", "exr": ".exr", "obj": ".obj", "ply": ".ply", "spd": ".spd"}
+FORMATS = {
+    "png": "image",
+    "jpeg": "image",
+    "exr": "image",
+    "tiff": "image",
+    "npy": "array",
+    "npz": "array",
+    "obj": "mesh",
+    "ply": "mesh",
+    "spd": "spectrum",
+}
+EXTENSIONS = {
+    "png": ".png",
+    "jpeg": ".jpg",
+    "exr": ".exr",
+    "tiff": ".tif",
+    "npy": ".npy",
+    "npz": ".npz",
+    "obj": ".obj",
+    "ply": ".ply",
+    "spd": ".spd",
+}
 ASSET_RE = re.compile(r"^asset:([0-9a-f]{64})$")
 BUILTIN_RE = re.compile(r"^builtin:([a-z0-9_]{1,64})$")
 _LOCK = threading.Lock()
@@ -90,6 +111,12 @@ def _sniff(data: bytes) -> str | None:
         return "exr"
     if data.startswith(b"ply\n") or data.startswith(b"ply\r\n"):
         return "ply"
+    if data.startswith(b"II*\x00") or data.startswith(b"MM\x00*"):
+        return "tiff"
+    if data.startswith(b"\x93NUMPY"):
+        return "npy"
+    if data.startswith(b"PK\x03\x04"):
+        return "npz"
     return None
 
 
@@ -130,6 +157,42 @@ def _check_image(data: bytes, fmt: str, path: str) -> dict:
     if w * h > limit:
         raise LimitError("body", f"{w} × {h} = {w * h} pixels exceed the asset limit of {limit} pixels")
     return {"width": w, "height": h}
+
+
+def _check_array(data: bytes, fmt: str) -> dict:
+    """Shapes of a .npy array or of the arrays of a .npz (headers only; no pickles), within the pixel limit."""
+    limit = current().max_asset_pixels
+
+    def header(fh) -> tuple[int, ...]:
+        try:
+            version = np.lib.format.read_magic(fh)
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            shape, _, dtype = read(fh)
+        except (ValueError, OSError, EOFError) as exc:
+            raise InputError("body", f"not a readable {fmt} array ({type(exc).__name__})") from None
+        if dtype.hasobject:
+            raise InputError("body", "object arrays (pickles) are refused")
+        return tuple(int(s) for s in shape)
+
+    if fmt == "npy":
+        shapes = {"array": header(io.BytesIO(data))}
+    else:
+        try:
+            with zipfile.ZipFile(io.BytesIO(data)) as z:
+                names = [n for n in z.namelist() if n.endswith(".npy")]
+                if not names or len(names) > 16:
+                    raise InputError("body", "a .npz asset needs 1 to 16 arrays")
+                shapes = {}
+                for n in names:
+                    with z.open(n) as fh:
+                        shapes[n[:-4]] = header(fh)
+        except zipfile.BadZipFile:
+            raise InputError("body", "not a readable npz archive") from None
+    for name, shape in shapes.items():
+        pixels = shape[0] * shape[1] if len(shape) >= 2 else (shape[0] if shape else 1)
+        if pixels > limit:
+            raise LimitError("body", f"array {name!r} of shape {shape}: {pixels} pixels exceed the limit of {limit}")
+    return {"arrays": {k: list(v) for k, v in shapes.items()}}
 
 
 def _check_mesh(data: bytes, fmt: str) -> dict:
@@ -205,7 +268,7 @@ def store(data: bytes, fmt: str | None = None) -> AssetInfo:
         fmt = sniffed
     if fmt not in FORMATS:
         raise InputError("format", f"unknown asset format {fmt!r}; accepted: {', '.join(FORMATS)}")
-    if FORMATS[fmt] == "image" and sniffed != fmt:
+    if FORMATS[fmt] in ("image", "array") and sniffed != fmt:
         raise InputError("body", f"the content is not a {fmt} file")
     if fmt == "ply" and sniffed != "ply":
         raise InputError("body", "the content is not a PLY file")
@@ -224,6 +287,8 @@ def store(data: bytes, fmt: str | None = None) -> AssetInfo:
                 details = _check_image(data, fmt, tmp)
             elif FORMATS[fmt] == "mesh":
                 details = _check_mesh(data, fmt)
+            elif FORMATS[fmt] == "array":
+                details = _check_array(data, fmt)
             else:
                 details = _check_spectrum(data)
             info = AssetInfo(id="asset:" + sha, format=fmt, category=FORMATS[fmt], bytes=len(data), details=details)
