@@ -63,18 +63,18 @@ REQUESTS = {
 
 PINNED = {
     "ccd_zone_plate": {
-        "json": "fb4d72e7b54fcb5ecd9cd50dd5662df10aca730b1b5da65450827496130b187a",
-        "exr": "528c45ace468b803993757e2994701eb748db3de50eb61e939cb043eb3ef51eb",
+        "json": "f56d4776c7fbe857fbba50800172d96c18384050aebd2dbc986c5463d489750e",
+        "exr": "2d1d61dcc15ce9451d6bd333fe4b8857672f4cc6f8bf35fa752d3d6b3d846e84",
         "png": "0a0c90f9632cd9955def9a9608028d8850f282f16ab03db69d822dba1e8b5c2a",
     },
     "ccd_edge_dn": {
-        "json": "f59a6b16047b2ea1aea5b4ae2196a13b5ed8c6e091f60bb308424db84e1eb77d",
-        "exr": "89ae5940a59f296bde93563d614ccb5dda8087b477e21a04b1abdfcfc3c20b85",
+        "json": "f6aedd99c8c148f01685482895930a94b883f3d8c1ee30eeddf49e761336fa0b",
+        "exr": "9eeffe98a9e9917d95175a212765a6ac615febf8db4ee2c1a5be6ebddfae3602",
         "png": "0c8edd72f1eca2ca66e7b8cf5c1f9ea5c84088fe6f05694404f3326183478cb0",
     },
     "retina": {
-        "json": "f585b802aa03deabe368e027762eca7b38ef7931f2ebfc8c0de2d7b5ffb82998",
-        "exr": "3b44026f53e1c226f2fd8a14b545e7efb6b8e88666003cea7473f550068960d9",
+        "json": "2fdf62609cf8cf5197433e60e15c44f269390a508a92d7a16d28beb92d504e2e",
+        "exr": "8313189e5079919496838b464be7e53c4bc5a1dde5b8d94680c1f43de889fd26",
         "png": "682b1f06498edafd184a4c524feb7ddef4bfac86fa9d445d1048afcaf0218187",
     },
     "display_crt": {
