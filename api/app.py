@@ -14,7 +14,7 @@ from service.app.settings import VERSION, get_settings
 from . import errors
 from .routers import analysis as analysis_router
 from .routers import filters as filters_router
-from .routers import health, retina, scenes, sensors, simulate
+from .routers import health, retina, scenes, sensors, simulate, viewer
 from .routers import sampling as sampling_router
 
 __all__ = ["BodyLimit", "app", "create_app"]
@@ -92,6 +92,8 @@ def create_app(
         version=VERSION,
         description="Physical simulation of imagers and displays: Monte Carlo imager integrals with "
         "per-photosite standard errors; displays as continuous light sources.",
+        docs_url=None,  # /docs and /redoc from local assets (api/routers/viewer.py), so they work offline
+        redoc_url=None,
     )
     app.state.limits = limits or settings
     app.state.slots = threading.BoundedSemaphore(max_concurrent)
@@ -106,6 +108,7 @@ def create_app(
     app.include_router(sensors.router)
     app.include_router(scenes.router)
     app.include_router(retina.router)
+    viewer.install(app)
     return app
 
 
