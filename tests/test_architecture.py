@@ -86,7 +86,9 @@ def test_every_route_documents_its_200_schema():
     missing = [
         r.path
         for r in _routes()
-        if r.path not in UNDOCUMENTED and not isinstance(r.responses.get(200, {}).get("model"), type)
+        if r.include_in_schema
+        and r.path not in UNDOCUMENTED
+        and not isinstance(r.responses.get(200, {}).get("model"), type)
     ]
     assert not missing, missing
 

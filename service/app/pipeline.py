@@ -91,7 +91,7 @@ class PipelineSpec(BaseModel):
     )
     illuminant: str = Field(
         "D65",
-        description="colour-science illuminant name (D65, A, F2, …) the white balance and the colour-correction "
+        description="colour-science illuminant name (D65, A, FL2, …) the white balance and the colour-correction "
         "matrix are computed for",
     )
     white_balance: Literal["illuminant", "grey_world", "gains"] = Field(
@@ -144,7 +144,7 @@ def chart_data(illuminant: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, lis
     colour = colour_science()
     if illuminant not in colour.SDS_ILLUMINANTS:
         raise InputError(
-            "pipeline.illuminant", f"unknown illuminant {illuminant!r}; use a colour-science name: D65, A, F2…"
+            "pipeline.illuminant", f"unknown illuminant {illuminant!r}; use a colour-science name: D65, A, FL2…"
         )
     sds = colour.SDS_COLOURCHECKERS[COLORCHECKER]
     wl = np.arange(380.0, 781.0, 1.0)
