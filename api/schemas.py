@@ -6,6 +6,8 @@ routers return the bytes the application layer encoded; these models document th
 
 from __future__ import annotations
 
+from typing import Any
+
 from pydantic import BaseModel, Field
 
 from service.app.requests import CaptureRequest, DisplayRequest, MosaicRequest
@@ -129,3 +131,7 @@ class ErrorResponse(BaseModel):
 class HealthResponse(BaseModel):
     status: str
     version: str
+    slots: dict[str, int] | None = Field(None, description="synchronous simulation slots: total and in use")
+    jobs: dict[str, Any] | None = Field(
+        None, description="the job cluster once started: state, scheduler, workers, queued and running jobs"
+    )

@@ -11,6 +11,7 @@ import json
 
 import pytest
 from fastapi.testclient import TestClient
+from jobs_support import dask_cluster, make_jobs_app  # noqa: F401  (the job tests' fixtures: one cluster per session)
 
 from api.app import create_app
 from service.engine.limits import Limits

@@ -1,8 +1,9 @@
-"""GET /v1/health: liveness and the service's version."""
+"""GET /v1/health: liveness, the service's version and its job cluster (answered on the event loop, never
+behind the simulation slots or the thread pool)."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
 from service.app.codecs import json_bytes
@@ -17,5 +18,11 @@ router = APIRouter(prefix="/v1")
 
 
 @router.get("/health", responses=documented(HealthResponse), summary="Liveness")
-def health() -> Response:
-    return json_response(json_bytes({"status": "ok", "version": VERSION}, ascii_only=False))
+async def health(request: Request) -> Response:
+    body = {"status": "ok", "version": VERSION}
+    jobs = request.app.state.jobs_started()
+    if jobs is not None:
+        body["jobs"] = jobs.health()
+    slots = request.app.state.slots
+    body["slots"] = {"total": slots.count, "in_use": slots.in_use}
+    return json_response(json_bytes(body, ascii_only=False))

@@ -8,7 +8,10 @@ error model the standard errors follow.
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Callable, Iterator
+from contextvars import ContextVar
 
 import numpy as np
 
@@ -25,6 +28,7 @@ __all__ = [
     "QUANTITY_UNITS",
     "check_cost",
     "check_radiance_sign",
+    "integrator_override",
     "error_floor",
     "integrate_plan",
     "optics_summary",
@@ -78,6 +82,23 @@ def check_cost(
         raise LimitError(
             "format", f"{output_values} values are too many for JSON (limit {limits.max_json_values}); use format=exr"
         )
+
+
+#: the integrator integrate_plan calls (None: the engine's integrate_function); set by integrator_override
+_INTEGRATOR: ContextVar[Callable | None] = ContextVar("sensorium_integrator", default=None)
+
+
+@contextlib.contextmanager
+def integrator_override(integrator: Callable) -> Iterator[None]:
+    """Within the block (this thread or task), integrate with ``integrator`` — a callable with the signature of
+    :func:`service.engine.integrator.integrate_function`, e.g. the tiled, cancellable one of
+    :mod:`service.app.jobs.tiles` — instead of the engine's function; where the compiled kernel applies it
+    still runs first unless the integrator is ``exclusive`` (a job's tiles spread over the Dask workers)."""
+    token = _INTEGRATOR.set(integrator)
+    try:
+        yield
+    finally:
+        _INTEGRATOR.reset(token)
 
 
 def _error_model(sampler, n, r, plan_dims, pooled: bool = True):
@@ -157,13 +178,15 @@ def integrate_plan(
     neighbour_sum = neighbour_sum_for(sites) if pooled else None
     t1 = time.perf_counter()
     est = None
-    if limits.compiled_kernels and not adaptive and iplan.dims > 0:  # the fused kernel where it applies
+    override = _INTEGRATOR.get()
+    fused = limits.compiled_kernels and not adaptive and iplan.dims > 0
+    if fused and not getattr(override, "exclusive", False):  # the fused kernel where it applies
         est = integrate_plan_area(
             scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
             output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
         )  # fmt: skip
     if est is None:
-        est = integrate_function(
+        est = (override or integrate_function)(
             integrand,
             sites.count,
             sampler,

@@ -63,6 +63,31 @@ class Settings(BaseSettings, Limits):
         1 << 20, ge=1, description="Most rays one request may trace with the scalar_spectral fallback."
     )
     mitsuba_cache: int = Field(4, ge=1, description="Loaded 3-D scenes kept in memory (least recently used dropped).")
+    # ---- jobs, records and results (docs/jobs.md)
+    data_dir: str = Field(
+        default_factory=lambda: os.path.join(tempfile.gettempdir(), f"sensorium-data-{os.getuid()}"),
+        description="Directory of the job database and the stored results (created with mode 0700).",
+    )
+    jobs_db: str | None = Field(None, description="Path of the SQLite job database; default DATA_DIR/jobs.sqlite3.")
+    dask_scheduler: str | None = Field(
+        None, description="Address of an existing Dask scheduler (tcp://host:8786); unset: an in-process LocalCluster."
+    )
+    dask_workers: int = Field(0, ge=0, description="Worker processes of the LocalCluster; 0: one per CPU core.")
+    max_queued_jobs: int = Field(64, ge=1, description="Jobs queued (not running) beyond which POST /v1/jobs is 503.")
+    max_running_jobs: int = Field(0, ge=0, description="Jobs run at once; 0: as many as the cluster has workers.")
+    max_sweep_children: int = Field(1024, ge=1, description="Most child jobs one sweep may expand to.")
+    max_sweep_samples: int = Field(1 << 34, ge=1, description="Most samples of all a sweep's children together.")
+    job_deadline_s: float = Field(3600.0, gt=0, description="Wall time after which a running job fails, seconds.")
+    request_deadline_s: float = Field(300.0, gt=0, description="Wall time after which a synchronous capture stops, s.")
+    slot_wait_s: float = Field(2.0, ge=0, description="Most wait of a synchronous request for a slot before 503, s.")
+    sync_max_samples: int = Field(
+        1 << 25, ge=1, description="Samples above which a synchronous capture or display is answered 202 with a job."
+    )
+    retention_age_s: float = Field(7 * 86400.0, gt=0, description="Finished jobs older than this are deleted, seconds.")
+    retention_max_bytes: int = Field(
+        10 << 30, ge=0, description="Most bytes of stored results; the oldest are evicted first beyond it."
+    )
+    shutdown_timeout_s: float = Field(10.0, ge=0, description="Graceful stop: most seconds SIGTERM waits for work.")
     drjit_libllvm_path: str | None = Field(
         None,
         validation_alias=AliasChoices("DRJIT_LIBLLVM_PATH"),

@@ -1,0 +1,105 @@
+"""The Dask distributed cluster jobs run on: an existing scheduler (``SENSORIUM_DASK_SCHEDULER``) or, by
+default, an in-process ``LocalCluster`` of worker processes sized to the machine.
+
+:func:`dask_mapper` sends the ranges of a tiled capture to the workers (the integrand and sampler scattered
+once per capture), keeps a bounded number in flight, and cancels what is left when the job's token is set.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator
+
+import dask
+from distributed import Client, LocalCluster
+
+from service.app.jobs.tasks import range_task
+from service.app.jobs.tiles import CancelToken, Mapper, TileRange
+
+__all__ = ["Cluster", "dask_mapper", "local_cluster"]
+
+
+def local_cluster(workers: int) -> LocalCluster:
+    """A LocalCluster of ``workers`` processes, one Dask thread each, whose processes keep this process's
+    BLAS threading: Dask's nannies set ``OMP_NUM_THREADS=1`` (and the MKL/OpenBLAS equivalents) by default,
+    and some results (the cone mosaic's periodogram) differ in their last bits with the BLAS thread count,
+    so a job would not give the synchronous endpoint's bytes."""
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        if name in os.environ:
+            environ[name] = os.environ[name]
+        else:
+            environ.pop(name, None)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        return LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        )
+
+
+class Cluster:
+    """A Dask client on ``address`` or on a LocalCluster of ``workers`` processes (0: one per CPU core), one
+    thread each (numpy kernels release the GIL, but the integrand's Python does not)."""
+
+    def __init__(self, address: str | None = None, workers: int = 0) -> None:
+        self.local: LocalCluster | None = None
+        if address:
+            self.client = Client(address, set_as_default=False)
+        else:
+            n = workers or os.cpu_count() or 1
+            self.local = local_cluster(n)
+            self.client = Client(self.local, set_as_default=False)
+        self.address = self.client.scheduler.address
+
+    def workers(self) -> int:
+        """Workers connected now (asks the scheduler)."""
+        return len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
+
+    def restart_worker_running(self, future) -> None:
+        """Stop the work of ``future`` where it runs, by restarting the worker processing it (its nanny starts
+        a fresh one): Python code cannot be interrupted otherwise."""
+        processing = self.client.processing()
+        for worker, keys in processing.items():
+            if future.key in keys:
+                try:
+                    self.client.restart_workers([worker], timeout=30)
+                except Exception:  # noqa: BLE001  (best effort: the job is already cancelled)
+                    pass
+
+    def close(self) -> None:
+        try:
+            self.client.close(timeout=5)
+        finally:
+            if self.local is not None:
+                self.local.close(timeout=5)
+
+
+def dask_mapper(cluster: Cluster, token: CancelToken, in_flight: int) -> Mapper:
+    """A mapper running each range as a Dask task, at most ``in_flight`` at once, checking ``token`` between
+    completions (polled every 10 ms); on cancellation the pending tasks are cancelled and running ones end
+    within a range."""
+    client = cluster.client
+
+    def mapper(integrand, sampler, ranges: list[TileRange]) -> Iterator[tuple[TileRange, dict]]:
+        fi, fs = client.scatter([integrand, sampler], broadcast=True, hash=False)
+        todo = list(reversed(ranges))
+        running: dict = {}
+        try:
+            while todo or running:
+                while todo and len(running) < in_flight:
+                    r = todo.pop()
+                    running[client.submit(range_task, fi, fs, r, pure=False)] = r
+                token.check()
+                done = [f for f in running if f.done()]
+                if not done:
+                    time.sleep(0.01)
+                for f in done:
+                    r = running.pop(f)
+                    yield r, f.result()
+        finally:
+            for f in running:
+                f.cancel()
+            fi.release()
+            fs.release()
+
+    return mapper

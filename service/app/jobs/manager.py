@@ -1,0 +1,714 @@
+"""The job service: submission (validated and cost-checked first), the bounded queue, execution on the Dask
+cluster, progress, cancellation, sweeps, idempotency and result reuse, retention, and recovery after a crash.
+
+One :class:`JobService` per service process.  Records live in SQLite (:class:`~service.app.jobs.store.JobStore`)
+and results in files (:class:`~service.app.jobs.store.ResultStore`); the queue of job ids and the progress of
+running jobs are kept in memory as well (the database is the truth: at start-up it is read back, and
+``running`` jobs — interrupted by a crash — are queued again, or failed after ``MAX_ATTEMPTS``).
+
+``runners`` threads (one per Dask worker by default) take jobs off the queue.  A CCD capture of an analytic
+scene is integrated in ranges of whole integrator tiles on the workers (:mod:`service.app.jobs.tiles`: the
+same bytes as in one piece) with its progress and cancellation checked between ranges; every other job runs
+as one Dask task on a worker (cancelled by restarting that worker process).
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import logging
+import os
+import pickle
+import sqlite3
+import threading
+import time
+import uuid
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+from service.app.integration import integrator_override
+from service.app.jobs.errors import JobNotFound, ResultUnavailable, ServiceBusy
+from service.app.jobs.kinds import KINDS, canonical_hash, encode_result, kind_of, preflight, run_kind
+from service.app.jobs.store import TERMINAL, JobRecord, JobStore, ResultLost, ResultStore
+from service.app.jobs.tasks import error_body, pack_result, run_task
+from service.app.jobs.tiles import Cancelled, CancelToken, TiledIntegrator
+from service.app.settings import Settings
+from service.engine.errors import InputError, LimitError
+from service.engine.limits import Limits
+
+__all__ = ["MAX_ATTEMPTS", "JobService"]
+
+log = logging.getLogger("sensorium.jobs")
+
+#: a job interrupted (by a crash or a stop) this many times is failed instead of queued again
+MAX_ATTEMPTS = 3
+_SHUTDOWN = "service stopping"
+_DELETED = "cancelled by DELETE /v1/jobs/{id}"
+
+
+@dataclass
+class _Live:
+    token: CancelToken
+    started: float
+    progress: dict = field(default_factory=dict)
+    saved: float = 0.0
+
+
+class JobService:
+    """Jobs on a Dask cluster with their records in SQLite.  See the module docstring and docs/jobs.md."""
+
+    def __init__(self, settings: Settings, limits: Limits | None = None) -> None:
+        self.settings = settings
+        self.limits = limits if limits is not None else settings.limits()
+        data_dir = settings.data_dir
+        os.makedirs(data_dir, mode=0o700, exist_ok=True)
+        self.store = JobStore(settings.jobs_db or os.path.join(data_dir, "jobs.sqlite3"))
+        self.results = ResultStore(os.path.join(data_dir, "results"))
+        self._lock = threading.RLock()
+        self._wake = threading.Condition(self._lock)
+        self._queue: deque[str] = deque()
+        self._live: dict[str, _Live] = {}
+        self._closing = False
+        self._cluster: Any = None
+        self._cluster_error: str | None = None
+        self._starting = False
+        self._ready = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.workers = 0
+        self.recovered = self._recover()
+        self.apply_retention()
+        if self._queue:
+            self.start()
+
+    # ------------------------------------------------------------------ start-up and recovery
+    def _recover(self) -> dict:
+        """Clean up after a crash: remove temporary and orphaned result files, queue interrupted jobs again
+        (or fail them after MAX_ATTEMPTS), mark results whose file is gone as lost."""
+        removed = self.results.remove_temporaries()
+        requeued = failed = 0
+        for rec in self.store.with_states(("running",)):
+            if rec.attempts >= MAX_ATTEMPTS:
+                self.store.update(
+                    rec.id,
+                    state="failed",
+                    finished_s=time.time(),
+                    error={
+                        "error": "interrupted",
+                        "detail": [{"field": "job", "message": f"interrupted {rec.attempts} times (restarts)"}],
+                        "status": 500,
+                    },
+                )
+                failed += 1
+            else:
+                self.store.update(rec.id, state="queued", progress={})
+                requeued += 1
+        referenced: set[str] = set()
+        for rec in self.store.stored_results():
+            if rec.result_file:
+                referenced.add(rec.result_file)
+        on_disk = self.results.names()
+        for name in on_disk - referenced:  # written but never recorded (a crash between rename and commit)
+            self.results.remove(name)
+        for rec in self.store.stored_results():
+            if rec.result_file not in on_disk:
+                self.store.update(rec.id, result_status="lost")
+        for rec in self.store.with_states(("queued",)):
+            if rec.sweep is None or rec.parent_id is not None:
+                self._queue.append(rec.id)
+        for parent in {r.parent_id for r in self.store.with_states(("queued", "running")) if r.parent_id}:
+            self._refresh_parent(parent)
+        return {"temporaries_removed": removed, "requeued": requeued, "failed": failed}
+
+    def start(self) -> None:
+        """Connect to (or start) the Dask cluster in the background and start the runner threads."""
+        with self._lock:
+            if self._starting or self._closing:
+                return
+            self._starting = True
+        threading.Thread(target=self._start, name="sensorium-jobs-start", daemon=True).start()
+
+    def _start(self) -> None:
+        from service.app.jobs.cluster import Cluster  # noqa: PLC0415  (Dask loads on the first job)
+
+        try:
+            self._cluster = Cluster(self.settings.dask_scheduler, self.settings.dask_workers)
+            self.workers = self._cluster.workers()
+        except Exception as exc:  # noqa: BLE001  (reported by health and in failed jobs)
+            log.exception("cannot start the Dask cluster")
+            self._cluster_error = f"cannot reach the Dask cluster: {exc}"
+            self._ready.set()
+            with self._wake:
+                self._wake.notify_all()
+            return
+        n = self.settings.max_running_jobs or max(1, self.workers)
+        for i in range(n):
+            t = threading.Thread(target=self._runner, name=f"sensorium-job-{i}", daemon=True)
+            t.start()
+            self._threads.append(t)
+        threading.Thread(target=self._monitor, name="sensorium-jobs-monitor", daemon=True).start()
+        self._ready.set()
+
+    def _monitor(self) -> None:
+        while not self._closing:
+            try:
+                self.workers = self._cluster.workers()
+            except Exception:  # noqa: BLE001  (the cluster may be restarting workers)
+                pass
+            time.sleep(2.0)
+
+    # ------------------------------------------------------------------ submission
+    def submit(self, body: Any, idempotency_key: str | None = None) -> tuple[dict, bool]:
+        """Validate, cost-check and queue a job (or a sweep).  Returns ``(job view, created)``; ``created`` is
+        False when ``idempotency_key`` names an earlier submission of the same request."""
+        if self._closing:
+            raise ServiceBusy("service", "the service is stopping; retry on another instance or later", 10)
+        if not isinstance(body, dict):
+            raise InputError("body", "a job is an object with kind and request")
+        unknown = set(body) - {"kind", "request", "sweep", "reuse"}
+        if unknown:
+            raise InputError(sorted(unknown)[0], "unknown field of a job submission (kind, request, sweep, reuse)")
+        kind = body.get("kind")
+        if not isinstance(kind, str):
+            raise InputError("kind", f"kind is required: one of {', '.join(KINDS)}")
+        kind_of(kind)
+        request = body.get("request")
+        if not isinstance(request, dict):
+            raise InputError("request", "request is required: the body the synchronous endpoint takes")
+        reuse = body.get("reuse", True)
+        if not isinstance(reuse, bool):
+            raise InputError("reuse", "reuse is true or false")
+        sweep = body.get("sweep")
+        if sweep is not None:
+            return self._submit_sweep(kind, request, sweep, idempotency_key, reuse)
+        canonical, _cost = preflight(kind, request, self.limits)
+        h = canonical_hash(kind, canonical)
+        with self._lock:
+            if idempotency_key is not None:
+                old = self._replay(idempotency_key, h)
+                if old is not None:
+                    return old, False
+            rec = self._new_record(kind, canonical, h, idempotency_key)
+            if not (reuse and self._reuse(rec)):
+                self._check_queue(1)
+            try:
+                self.store.insert(rec)
+            except sqlite3.IntegrityError:
+                old = self._replay(idempotency_key or "", h)
+                if old is not None:
+                    return old, False
+                raise
+            if rec.state == "queued":
+                self._enqueue([rec.id])
+        return self.view(rec.id), True
+
+    def submit_now(self, kind: str, canonical: dict) -> dict:
+        """Queue an already validated request (a synchronous request above ``sync_max_samples``)."""
+        return self.submit({"kind": kind, "request": canonical})[0]
+
+    def _replay(self, key: str, h: str) -> dict | None:
+        old = self.store.by_idempotency_key(key)
+        if old is None:
+            return None
+        if old.request_hash != h:
+            raise InputError("Idempotency-Key", "this key was used for a different request")
+        return self.view(old.id)
+
+    def _new_record(self, kind: str, canonical: dict, h: str, key: str | None, parent: str | None = None) -> JobRecord:
+        return JobRecord(
+            seq=0,
+            id=uuid.uuid4().hex,
+            kind=kind,
+            state="queued",
+            request=canonical,
+            request_hash=h,
+            idempotency_key=key,
+            parent_id=parent,
+            created_s=time.time(),
+            progress={"fraction": 0.0},
+        )
+
+    def _reuse(self, rec: JobRecord) -> bool:
+        """Point ``rec`` at the stored result of an identical finished request (same canonical request and
+        seed), if there is one; the record says which job it reused."""
+        old = self.store.finished_with_hash(rec.request_hash)
+        if old is None:
+            return False
+        now = time.time()
+        rec.state = "succeeded"
+        rec.started_s = rec.finished_s = now
+        rec.result_file, rec.result_sha256, rec.result_bytes = old.result_file, old.result_sha256, old.result_bytes
+        rec.result_status = "stored"
+        rec.plan, rec.timings, rec.summary = old.plan, old.timings, old.summary
+        rec.reused_from = old.id
+        rec.progress = {"fraction": 1.0, "elapsed_s": 0.0, "eta_s": 0.0}
+        return True
+
+    def _check_queue(self, n: int) -> None:
+        limit = self.settings.max_queued_jobs
+        if len(self._queue) + n > limit:
+            raise ServiceBusy(
+                "queue",
+                f"the job queue is full ({len(self._queue)} queued, limit {limit}"
+                + (f", this submission adds {n}" if n > 1 else "")
+                + ")",
+                retry_after_s=max(1, min(60, len(self._queue) // max(1, self.workers or 1))),
+            )
+
+    def _enqueue(self, ids: list[str]) -> None:
+        with self._wake:
+            self._queue.extend(ids)
+            self._wake.notify(len(ids))
+        self.start()
+
+    # ------------------------------------------------------------------ sweeps
+    def _submit_sweep(self, kind: str, request: dict, sweep: Any, key: str | None, reuse: bool) -> tuple[dict, bool]:
+        if not isinstance(sweep, dict) or not sweep:
+            raise InputError(
+                "sweep", 'sweep maps dotted request fields to lists of values, e.g. {"sensor.pitch_m": [...]}'
+            )
+        for path, values in sweep.items():
+            if not isinstance(values, list) or not values:
+                raise InputError(f"sweep.{path}", "a non-empty list of values")
+        n = 1
+        for values in sweep.values():
+            n *= len(values)
+        if n > self.settings.max_sweep_children:
+            raise LimitError(
+                "sweep", f"{n} combinations exceed the limit of {self.settings.max_sweep_children} child jobs"
+            )
+        children: list[tuple[dict, dict, str]] = []
+        total = 0
+        paths = list(sweep)
+        for combo in itertools.product(*(sweep[p] for p in paths)):
+            params = dict(zip(paths, combo))
+            child = copy.deepcopy(request)
+            for path, value in params.items():
+                _set_path(child, path, value)
+            try:
+                canonical, cost = preflight(kind, child, self.limits)
+            except InputError as exc:
+                exc.message = f"{exc.message} (sweep child {params})"
+                exc.args = (f"{exc.field}: {exc.message}",)
+                raise
+            total += cost
+            children.append((params, canonical, canonical_hash(kind, canonical)))
+        if total > self.settings.max_sweep_samples:
+            raise LimitError(
+                "sweep", f"the sweep's {total} samples exceed the limit of {self.settings.max_sweep_samples}"
+            )
+        parent_hash = canonical_hash(kind, {"sweep": sweep, "children": [c[2] for c in children]})
+        with self._lock:
+            if key is not None:
+                old = self._replay(key, parent_hash)
+                if old is not None:
+                    return old, False
+            parent = self._new_record(kind, request, parent_hash, key)
+            parent.sweep = {"parameters": sweep, "children": len(children)}
+            recs = [parent]
+            for params, canonical, h in children:
+                rec = self._new_record(kind, canonical, h, None, parent=parent.id)
+                rec.sweep = {"parameters": params}
+                if reuse:
+                    self._reuse(rec)
+                recs.append(rec)
+            queued = [r.id for r in recs[1:] if r.state == "queued"]
+            self._check_queue(len(queued))
+            self.store.insert_many(recs)
+            self._refresh_parent(parent.id)
+            if queued:
+                self._enqueue(queued)
+        return self.view(parent.id), True
+
+    def _refresh_parent(self, parent_id: str) -> None:
+        """Derive a sweep's state, progress and summary table from its children and store them."""
+        kids = self.store.children(parent_id)
+        if not kids:
+            return
+        states = [k.state for k in kids]
+        if all(s in TERMINAL for s in states):
+            state = (
+                "succeeded"
+                if all(s == "succeeded" for s in states)
+                else ("failed" if "failed" in states else "cancelled")
+            )
+        elif any(s != "queued" for s in states):
+            state = "running"
+        else:
+            state = "queued"
+        fractions = [1.0 if k.state in TERMINAL else self._progress(k).get("fraction", 0.0) for k in kids]
+        counts = {s: states.count(s) for s in ("queued", "running", "succeeded", "failed", "cancelled")}
+        started = [k.started_s for k in kids if k.started_s]
+        changes: dict[str, Any] = {
+            "state": state,
+            "progress": {"fraction": sum(fractions) / len(fractions), "children": counts},
+            "started_s": min(started) if started else None,
+        }
+        if state in TERMINAL:
+            changes["finished_s"] = max(k.finished_s or 0.0 for k in kids)
+        self.store.update(parent_id, **changes)
+
+    # ------------------------------------------------------------------ running
+    def _runner(self) -> None:
+        while True:
+            with self._wake:
+                while not self._queue and not self._closing:
+                    self._wake.wait(1.0)
+                if self._closing:
+                    return
+                job_id = self._queue.popleft()
+                token = CancelToken(deadline_s=time.monotonic() + self.settings.job_deadline_s)
+                token.deadline_reason = f"the job ran past job_deadline_s = {self.settings.job_deadline_s:g} s"
+                now = time.time()
+                rec = self.store.get(job_id)
+                if rec is None or not self.store.transition(
+                    job_id, ("queued",), state="running", started_s=now, attempts=rec.attempts + 1
+                ):
+                    continue
+                self._live[job_id] = _Live(token=token, started=time.monotonic(), progress={"fraction": 0.0})
+            try:
+                self._execute(rec, self._live[job_id])
+            except Exception:  # noqa: BLE001  (a runner must not die; the job is failed in _execute)
+                log.exception("job %s: unexpected error", job_id)
+            finally:
+                with self._lock:
+                    self._live.pop(job_id, None)
+                if rec.parent_id:
+                    self._refresh_parent(rec.parent_id)
+                self.apply_retention()
+
+    def _execute(self, rec: JobRecord, live: _Live) -> None:
+        t0 = time.monotonic()
+        try:
+            if self._cluster is None:
+                raise Cancelled(self._cluster_error or "no Dask cluster")
+            if self._tileable(rec):
+                out = self._run_tiled(rec, live)
+            else:
+                out = self._run_task(rec, live)
+        except Cancelled as c:
+            if c.reason == _SHUTDOWN:
+                # re-queued at the next start (seeded requests give the same bytes)
+                self.store.transition(rec.id, ("running",), state="queued", progress={})
+                return
+            state = "cancelled" if c.reason == _DELETED else "failed"
+            err = {"error": state, "detail": [{"field": "job", "message": c.reason}], "status": 409}
+            self.store.transition(rec.id, ("running",), state=state, finished_s=time.time(), error=err)
+            return
+        except InputError as exc:
+            self._fail(rec, error_body(exc))
+            return
+        except Exception as exc:  # noqa: BLE001
+            ident = uuid.uuid4().hex[:12]
+            log.exception("job %s failed: internal error %s", rec.id, ident)
+            self._fail(
+                rec,
+                {
+                    "error": "internal_error",
+                    "detail": [
+                        {"field": "server", "message": f"internal error, logged as {ident} ({type(exc).__name__})"}
+                    ],
+                    "status": 500,
+                },
+            )
+            return
+        if "error" in out:
+            self._fail(rec, out["error"])
+            return
+        sha, nbytes = self.results.write(rec.id, out["data"])
+        elapsed = time.monotonic() - t0
+        progress = {**live.progress, "fraction": 1.0, "elapsed_s": elapsed, "eta_s": 0.0}
+        ok = self.store.transition(
+            rec.id,
+            ("running",),
+            state="succeeded",
+            finished_s=time.time(),
+            progress=progress,
+            plan=out.get("plan"),
+            timings={**(out.get("timings") or {}), "job_s": elapsed},
+            summary=out.get("summary"),
+            result_file=rec.id,
+            result_sha256=sha,
+            result_bytes=nbytes,
+            result_status="stored",
+        )
+        if not ok:  # cancelled or deleted meanwhile
+            self._remove_file_if_unused(rec.id)
+
+    def _fail(self, rec: JobRecord, err: dict) -> None:
+        self.store.transition(rec.id, ("running",), state="failed", finished_s=time.time(), error=err)
+
+    @staticmethod
+    def _tileable(rec: JobRecord) -> bool:
+        req = rec.request
+        return (
+            rec.kind == "capture"
+            and req.get("sensor", {}).get("kind") == "ccd"
+            and req.get("scene", {}).get("kind") != "mitsuba"
+            and not req.get("sampling", {}).get("target_rel_error")
+        )
+
+    def _run_tiled(self, rec: JobRecord, live: _Live) -> dict:
+        from service.app.jobs.cluster import dask_mapper  # noqa: PLC0415  (Dask loads on the first job)
+
+        workers = max(1, self.workers)
+
+        def progress(done: int, tiles: int, samples: int) -> None:
+            live.token.check()
+            elapsed = time.monotonic() - live.started
+            f = done / tiles if tiles else 1.0
+            live.progress = {
+                "fraction": f,
+                "tiles_done": done,
+                "tiles": tiles,
+                "samples_done": samples,
+                "elapsed_s": elapsed,
+                "eta_s": (elapsed * (1 - f) / f) if f > 0 else None,
+            }
+            if time.monotonic() - live.saved > 1.0:
+                live.saved = time.monotonic()
+                self.store.update(rec.id, progress=live.progress)
+
+        integrator = TiledIntegrator(
+            dask_mapper(self._cluster, live.token, in_flight=2 * workers),
+            tiles_per_range=lambda tiles: max(1, tiles // 512),
+            progress=progress,
+            exclusive=True,
+        )
+        with integrator_override(integrator):
+            result = run_kind(rec.kind, rec.request, self.limits)
+        live.token.check()
+        return pack_result(rec.kind, result)
+
+    def _run_task(self, rec: JobRecord, live: _Live) -> dict:
+        client = self._cluster.client
+        fut = client.submit(run_task, rec.kind, rec.request, self.limits.model_dump(), pure=False)
+        try:
+            while True:
+                try:
+                    return fut.result(timeout=0.25)
+                except TimeoutError:
+                    live.progress = {"fraction": 0.0, "elapsed_s": time.monotonic() - live.started, "eta_s": None}
+                    live.token.check()
+        except Cancelled:
+            fut.cancel()
+            threading.Thread(target=self._cluster.restart_worker_running, args=(fut,), daemon=True).start()
+            raise
+
+    # ------------------------------------------------------------------ reading
+    def _progress(self, rec: JobRecord) -> dict:
+        live = self._live.get(rec.id)
+        return dict(live.progress) if live is not None else dict(rec.progress or {})
+
+    def record(self, job_id: str) -> JobRecord:
+        rec = self.store.get(job_id)
+        if rec is None:
+            raise JobNotFound("id", f"no job {job_id!r} (never submitted, deleted, or removed by retention)")
+        return rec
+
+    def view(self, job_id: str, rec: JobRecord | None = None, children: bool = True) -> dict:
+        """The job as the API shows it (docs/jobs.md)."""
+        rec = rec or self.record(job_id)
+        out: dict[str, Any] = {
+            "id": rec.id,
+            "kind": rec.kind,
+            "state": rec.state,
+            "created_s": rec.created_s,
+            "started_s": rec.started_s,
+            "finished_s": rec.finished_s,
+            "progress": self._progress(rec),
+            "plan": rec.plan,
+            "timings_s": rec.timings,
+            "summary": rec.summary,
+            "error": rec.error,
+            "attempts": rec.attempts,
+            "reused_from": rec.reused_from,
+            "idempotency_key": rec.idempotency_key,
+            "parent_id": rec.parent_id,
+            "links": {"self": f"/v1/jobs/{rec.id}", "events": f"/v1/jobs/{rec.id}/events"},
+        }
+        if rec.state == "running" and rec.id in self._live:
+            out["progress"].setdefault("elapsed_s", time.monotonic() - self._live[rec.id].started)
+        if rec.sweep is not None and rec.parent_id is None:
+            out["sweep"] = rec.sweep
+            if children:
+                out["children"] = [
+                    {
+                        "id": k.id,
+                        "parameters": (k.sweep or {}).get("parameters"),
+                        "state": k.state,
+                        "fraction": 1.0 if k.state in TERMINAL else self._progress(k).get("fraction", 0.0),
+                        "summary": k.summary,
+                        "reused_from": k.reused_from,
+                        "error": k.error,
+                    }
+                    for k in self.store.children(rec.id)
+                ]
+        else:
+            if rec.sweep is not None:
+                out["parameters"] = rec.sweep.get("parameters")
+            out["request"] = rec.request
+            out["result"] = {
+                "status": rec.result_status,
+                "bytes": rec.result_bytes,
+                "sha256": rec.result_sha256,
+                "formats": list(KINDS[rec.kind].formats),
+                "url": f"/v1/jobs/{rec.id}/result" if rec.result_status == "stored" else None,
+            }
+        return out
+
+    def list(self, state: str | None = None, limit: int = 50, cursor: str | None = None) -> dict:
+        """A page of jobs in submission order; ``next_cursor`` continues it (None at the end)."""
+        if state is not None and state not in ("queued", "running", "succeeded", "failed", "cancelled"):
+            raise InputError("state", "one of queued, running, succeeded, failed, cancelled")
+        if not 1 <= limit <= 1000:
+            raise InputError("limit", "between 1 and 1000")
+        after = 0
+        if cursor:
+            try:
+                after = int(cursor)
+            except ValueError:
+                raise InputError("cursor", "not a cursor this service returned") from None
+        recs = self.store.list(state, limit + 1, after)
+        page = recs[:limit]
+        return {
+            "jobs": [self.view(r.id, r, children=False) for r in page],
+            "next_cursor": str(page[-1].seq) if len(recs) > limit else None,
+        }
+
+    def result(self, job_id: str, fmt: str) -> tuple[bytes, str]:
+        """The encoded result (bytes, kind); the stored bytes are checked against their hash first."""
+        rec = self.record(job_id)
+        if rec.sweep is not None and rec.parent_id is None:
+            raise ResultUnavailable("id", "a sweep has no result of its own: fetch its children's (children[].id)")
+        k = kind_of(rec.kind)
+        if fmt not in k.formats:
+            raise InputError("format", f"a {rec.kind} result is written as {', '.join(k.formats)}, not {fmt!r}")
+        if rec.state != "succeeded":
+            raise ResultUnavailable("id", f"the job is {rec.state}; a result exists once it has succeeded")
+        if rec.result_status != "stored" or not rec.result_file or not rec.result_sha256:
+            raise ResultUnavailable("id", f"the job's result was {rec.result_status or 'not stored'}", status=410)
+        try:
+            data = self.results.read(rec.result_file, rec.result_sha256)
+        except ResultLost as exc:
+            self._mark_file(rec.result_file, "lost")
+            raise ResultUnavailable("id", f"the job's result is lost: {exc}", status=410) from None
+        # results are this service's own pickles, read only after their hash matched the record
+        return encode_result(rec.kind, pickle.loads(data), fmt), rec.kind
+
+    # ------------------------------------------------------------------ cancelling and deleting
+    def cancel_or_delete(self, job_id: str) -> dict | None:
+        """Cancel a queued or running job (returns its view) or delete a finished one (returns None)."""
+        rec = self.record(job_id)
+        if rec.state in TERMINAL:
+            self._delete(rec)
+            return None
+        targets = [rec] + (self.store.children(rec.id) if rec.sweep is not None and rec.parent_id is None else [])
+        for t in targets:
+            if t.state == "queued":
+                err = {"error": "cancelled", "detail": [{"field": "job", "message": _DELETED}], "status": 409}
+                if self.store.transition(t.id, ("queued",), state="cancelled", finished_s=time.time(), error=err):
+                    with self._lock:
+                        if t.id in self._queue:
+                            self._queue.remove(t.id)
+            live = self._live.get(t.id)
+            if live is not None:
+                live.token.cancel(_DELETED)
+        if rec.parent_id:
+            self._refresh_parent(rec.parent_id)
+        if rec.sweep is not None and rec.parent_id is None:
+            self._refresh_parent(rec.id)
+        return self.view(job_id)
+
+    def _delete(self, rec: JobRecord) -> None:
+        files = [rec.result_file] + [k.result_file for k in self.store.children(rec.id)]
+        self.store.delete(rec.id)
+        for f in files:
+            if f:
+                self._remove_file_if_unused(f)
+        if rec.parent_id:
+            self._refresh_parent(rec.parent_id)
+
+    def _remove_file_if_unused(self, name: str) -> None:
+        if not any(r.result_file == name for r in self.store.stored_results()):
+            self.results.remove(name)
+
+    def _mark_file(self, name: str, status: str) -> None:
+        for r in self.store.stored_results():
+            if r.result_file == name:
+                self.store.update(r.id, result_status=status)
+
+    # ------------------------------------------------------------------ retention
+    def apply_retention(self) -> dict:
+        """Delete finished jobs older than ``retention_age_s``; then, while the stored results exceed
+        ``retention_max_bytes``, evict the oldest result (its record stays, saying ``evicted``)."""
+        deleted = evicted = 0
+        for rec in self.store.finished_before(time.time() - self.settings.retention_age_s):
+            self._delete(rec)
+            deleted += 1
+        stored = self.store.stored_results()
+        sizes: dict[str, int] = {}
+        for r in stored:
+            if r.result_file:
+                sizes[r.result_file] = r.result_bytes or 0
+        total = sum(sizes.values())
+        for r in stored:
+            if total <= self.settings.retention_max_bytes:
+                break
+            if r.result_file in sizes:
+                total -= sizes.pop(r.result_file)
+                self._mark_file(r.result_file, "evicted")
+                self.results.remove(r.result_file)
+                evicted += 1
+        return {"deleted": deleted, "evicted": evicted}
+
+    # ------------------------------------------------------------------ health and stopping
+    def health(self) -> dict:
+        """The cluster as health reports it (no call to the scheduler: figures kept by a monitor thread)."""
+        if self._cluster_error:
+            status = "unavailable"
+        elif self._cluster is not None:
+            status = "ready"
+        else:
+            status = "starting" if self._starting else "idle (starts with the first job)"
+        return {
+            "cluster": status,
+            "scheduler": None if self._cluster is None else self._cluster.address,
+            "workers": self.workers,
+            "queued": len(self._queue),
+            "running": len(self._live),
+        }
+
+    def close(self, timeout_s: float | None = None) -> None:
+        """Stop: refuse new jobs, stop running ones at their next tile boundary (queued again for the next
+        start), and close the cluster; returns within about ``timeout_s``."""
+        timeout_s = self.settings.shutdown_timeout_s if timeout_s is None else timeout_s
+        with self._wake:
+            self._closing = True
+            for live in self._live.values():
+                live.token.cancel(_SHUTDOWN)
+            self._wake.notify_all()
+        end = time.monotonic() + timeout_s
+        for t in self._threads:
+            t.join(max(0.0, end - time.monotonic()))
+        for job_id in list(self._live):
+            self.store.transition(job_id, ("running",), state="queued", progress={})
+        if self._cluster is not None:
+            try:
+                self._cluster.close()
+            except Exception:  # noqa: BLE001  (stopping anyway)
+                log.exception("closing the Dask cluster")
+
+
+def _set_path(request: dict, path: str, value: Any) -> None:
+    """Set the dotted ``path`` of ``request`` (creating objects on the way) to ``value``."""
+    parts = path.split(".")
+    node = request
+    for i, part in enumerate(parts[:-1]):
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        if not isinstance(nxt, dict):
+            raise InputError(f"sweep.{path}", f"{'.'.join(parts[: i + 1])} is not an object in the request")
+        node = nxt
+    node[parts[-1]] = value

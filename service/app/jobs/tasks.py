@@ -1,0 +1,54 @@
+"""The functions Dask workers run: a whole job of any kind, or one range of a tiled capture.
+
+They are module-level so a worker imports them by name; everything they return is plain data (bytes and
+JSON-able dicts, or the integrator's moment arrays).  3-D scenes are loaded once per worker process and
+kept in the 3-D scene layer's cache (``SENSORIUM_MITSUBA_CACHE`` scenes), so a sweep over one Mitsuba
+scene loads it once per worker.
+"""
+
+from __future__ import annotations
+
+import pickle
+import time
+
+from service.app.jobs.kinds import run_kind, summary_of
+from service.app.jobs.tiles import TileRange, integrate_range
+from service.app.settings import get_settings
+from service.engine.errors import InputError
+from service.engine.limits import Limits
+
+__all__ = ["error_body", "pack_result", "range_task", "run_task"]
+
+
+def error_body(exc: InputError) -> dict:
+    """The HTTP error body of an InputError (the same shape as the synchronous endpoints'), with its status."""
+    kind = "too_large" if exc.status == 413 else "invalid_request"
+    return {"error": kind, "detail": [{"field": exc.field, "message": exc.message}], "status": exc.status}
+
+
+def pack_result(kind: str, result) -> dict:
+    """What a finished job stores: the pickled result and its plan, timings and summary figures."""
+    return {
+        "data": pickle.dumps(result, protocol=5),
+        "plan": getattr(result, "plan", None),
+        "timings": getattr(result, "timings_s", None) or None,
+        "summary": summary_of(kind, result),
+    }
+
+
+def run_task(kind: str, request: dict, limits: dict) -> dict:
+    """Run one job on this worker (the same function as the synchronous endpoint); see :func:`pack_result`."""
+    get_settings()  # configures the 3-D scene layer of this worker process (once)
+    t0 = time.perf_counter()
+    try:
+        result = run_kind(kind, request, Limits(**limits))
+    except InputError as exc:  # returned as data: its (field, message) constructor does not unpickle
+        return {"error": error_body(exc)}
+    out = pack_result(kind, result)
+    out["worker_s"] = time.perf_counter() - t0
+    return out
+
+
+def range_task(integrand, sampler, r: TileRange) -> dict:
+    """The integrator's moments of one range of photosites (:func:`service.app.jobs.tiles.integrate_range`)."""
+    return integrate_range(integrand, sampler, r)

@@ -1,0 +1,338 @@
+"""Contract of the job API (/v1/jobs) against the real thing: the HTTP app, a real SQLite file and a real Dask
+LocalCluster of worker processes (one per session, tests/jobs_support.py).  Every endpoint and state
+transition: queued → running → succeeded | failed | cancelled, deletion, idempotency and result reuse,
+sweeps, retention, the full queue and busy slots (503), large synchronous requests turned into jobs,
+recovery of the records after a crash, and the server-sent events."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import sqlite3
+import time
+
+from jobs_support import CAPTURE, DISPLAY, SLOW_CAPTURE, capture, wait_for, without_timing
+
+from service.engine.limits import Limits
+
+
+def test_submit_poll_fetch_byte_identical(make_jobs_app, assert_problem):
+    client, _ = make_jobs_app()
+    r = client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE})
+    assert r.status_code == 202, r.text
+    job = r.json()
+    assert r.headers["location"] == f"/v1/jobs/{job['id']}"
+    assert job["state"] in ("queued", "running")
+    done = wait_for(client, job["id"])
+    assert done["state"] == "succeeded", done
+    p = done["progress"]
+    assert p["fraction"] == 1.0 and p["tiles_done"] == p["tiles"] >= 1
+    assert p["samples_done"] == 64 * 64 * 16
+    assert done["plan"]["samples_per_pixel"] == 16 and done["timings_s"]["job_s"] > 0
+    assert done["result"]["status"] == "stored" and len(done["result"]["sha256"]) == 64
+    assert done["started_s"] >= done["created_s"] and done["finished_s"] >= done["started_s"]
+    # the same bytes as the synchronous endpoint (JSON: apart from its wall times)
+    for fmt in ("exr", "png"):
+        mine = client.get(f"/v1/jobs/{job['id']}/result?format={fmt}")
+        assert mine.status_code == 200 and mine.headers["content-type"].startswith("image/")
+        assert mine.content == client.post(f"/v1/captures?format={fmt}", json=CAPTURE).content, fmt
+    mine = client.get(f"/v1/jobs/{job['id']}/result").json()
+    sync = client.post("/v1/captures", json=CAPTURE).json()
+    assert without_timing(mine) == without_timing(sync)
+    assert done["summary"]["mean"] == np_mean(sync["mean"])
+    assert done["summary"]["estimated_rmse"] == sync["estimated_rmse"]
+
+
+def np_mean(rows):
+    import numpy as np
+
+    return float(np.nanmean(np.asarray(rows, dtype=np.float64)))
+
+
+def test_other_kinds_run_as_one_task_on_a_worker(make_jobs_app):
+    client, _ = make_jobs_app()
+    r = client.post("/v1/jobs", json={"kind": "display", "request": DISPLAY})
+    assert r.status_code == 202, r.text
+    done = wait_for(client, r.json()["id"])
+    assert done["state"] == "succeeded", done
+    mine = client.get(f"/v1/jobs/{done['id']}/result?format=exr").content
+    assert mine == client.post("/v1/displays?format=exr", json=DISPLAY).content
+    mosaic = {"field_deg": [0.1, 0.1], "seed": 1}
+    r = client.post("/v1/jobs", json={"kind": "mosaic", "request": mosaic})
+    done = wait_for(client, r.json()["id"])
+    assert done["state"] == "succeeded", done
+    assert client.get(f"/v1/jobs/{done['id']}/result").content == client.post("/v1/retina/mosaics", json=mosaic).content
+    r = client.get(f"/v1/jobs/{done['id']}/result?format=exr")
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "format"
+
+
+def test_validated_and_cost_checked_before_queueing(make_jobs_app, assert_problem):
+    client, jobs = make_jobs_app(limits=Limits(max_samples=10_000))
+    bad = capture(rows=0)
+    assert_problem(client.post("/v1/jobs", json={"kind": "capture", "request": bad}), 422, "request.sensor.rows")
+    r = client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE})  # 64·64·16 samples > 10 000
+    assert_problem(r, 413, "request.sampling.samples_per_pixel")
+    r = client.post("/v1/jobs", json={"kind": "teleport", "request": {}})
+    assert r.status_code == 422
+    assert client.get("/v1/jobs").json() == {"jobs": [], "next_cursor": None}  # nothing was queued
+    assert jobs.store.count("queued") == 0
+
+
+def test_failed_job_keeps_its_error_body(make_jobs_app):
+    # a mosaic whose f_max is over the spectrum limit passes the cone count check and fails when it runs
+    client, _ = make_jobs_app(limits=Limits(max_spectrum_terms=100))
+    r = client.post("/v1/jobs", json={"kind": "mosaic", "request": {"field_deg": [0.1, 0.1], "f_max": 4096}})
+    done = wait_for(client, r.json()["id"])
+    assert done["state"] == "failed", done
+    assert done["error"]["status"] == 413 and done["error"]["detail"][0]["field"] == "f_max"
+    r = client.get(f"/v1/jobs/{done['id']}/result")
+    assert r.status_code == 409
+
+
+def test_list_paginates_and_filters(make_jobs_app):
+    client, _ = make_jobs_app()
+    ids = [
+        client.post("/v1/jobs", json={"kind": "capture", "request": capture(rows=8 + i)}).json()["id"] for i in range(5)
+    ]
+    for i in ids:
+        wait_for(client, i)
+    seen, cursor = [], None
+    while True:
+        page = client.get("/v1/jobs", params={"limit": 2, **({"cursor": cursor} if cursor else {})}).json()
+        assert len(page["jobs"]) <= 2
+        seen += [j["id"] for j in page["jobs"]]
+        cursor = page["next_cursor"]
+        if cursor is None:
+            break
+    assert seen == ids
+    assert [j["id"] for j in client.get("/v1/jobs?state=succeeded&limit=100").json()["jobs"]] == ids
+    assert client.get("/v1/jobs?state=running").json()["jobs"] == []
+    assert client.get("/v1/jobs?state=bogus").status_code == 422
+    assert client.get("/v1/jobs?cursor=xyz").status_code == 422
+
+
+def test_cancel_running_and_queued_then_delete(make_jobs_app):
+    client, jobs = make_jobs_app(max_running_jobs=1)
+    slow = client.post("/v1/jobs", json={"kind": "capture", "request": SLOW_CAPTURE}).json()
+    queued = client.post("/v1/jobs", json={"kind": "capture", "request": capture(rows=9)}).json()
+    running = wait_for(client, slow["id"], ("running",))
+    assert running["state"] == "running"
+    r = client.delete(f"/v1/jobs/{queued['id']}")
+    assert r.status_code == 202 and r.json()["state"] == "cancelled"
+    t0 = time.monotonic()
+    r = client.delete(f"/v1/jobs/{slow['id']}")
+    assert r.status_code == 202
+    done = wait_for(client, slow["id"], timeout_s=30)
+    stopped_s = time.monotonic() - t0
+    assert done["state"] == "cancelled", done
+    assert done["progress"].get("fraction", 0) < 1.0
+    assert stopped_s < 10, stopped_s  # stops within a range of tiles (a tile is well under a second here)
+    assert client.get(f"/v1/jobs/{slow['id']}/result").status_code == 409
+    # a finished job is deleted with its result
+    assert client.delete(f"/v1/jobs/{slow['id']}").status_code == 204
+    assert client.get(f"/v1/jobs/{slow['id']}").status_code == 404
+    assert client.delete(f"/v1/jobs/{slow['id']}").status_code == 404
+    assert client.get("/v1/jobs/nope").status_code == 404
+
+
+def test_idempotency_key_and_result_reuse(make_jobs_app):
+    client, jobs = make_jobs_app()
+    sub = {"kind": "capture", "request": capture(rows=10)}
+    a = client.post("/v1/jobs", json=sub, headers={"Idempotency-Key": "k-1"})
+    b = client.post("/v1/jobs", json=sub, headers={"Idempotency-Key": "k-1"})
+    assert a.status_code == 202 and b.status_code == 200 and a.json()["id"] == b.json()["id"]
+    other = client.post(
+        "/v1/jobs", json={"kind": "capture", "request": capture(rows=11)}, headers={"Idempotency-Key": "k-1"}
+    )
+    assert other.status_code == 422 and other.json()["detail"][0]["field"] == "Idempotency-Key"
+    first = wait_for(client, a.json()["id"])
+    # the same canonical request (defaults spelled out) and seed: the stored result is reused, and said so
+    spelled = copy.deepcopy(sub)
+    spelled["request"]["sampling"]["replicates"] = None
+    c = client.post("/v1/jobs", json=spelled).json()
+    assert c["state"] == "succeeded" and c["reused_from"] == first["id"], c
+    assert (
+        client.get(f"/v1/jobs/{c['id']}/result?format=exr").content
+        == client.get(f"/v1/jobs/{first['id']}/result?format=exr").content
+    )
+    # another seed is another request; reuse=false recomputes
+    seeded = copy.deepcopy(sub)
+    seeded["request"]["sampling"]["seed"] = 2
+    assert client.post("/v1/jobs", json=seeded).json()["reused_from"] is None
+    fresh = client.post("/v1/jobs", json={**sub, "reuse": False}).json()
+    assert fresh["reused_from"] is None and wait_for(client, fresh["id"])["state"] == "succeeded"
+    # deleting the original keeps the file the reusing job points at
+    assert client.delete(f"/v1/jobs/{first['id']}").status_code == 204
+    assert client.get(f"/v1/jobs/{c['id']}/result?format=exr").status_code == 200
+
+
+def test_sweep_expands_runs_and_tabulates(make_jobs_app, assert_problem):
+    client, _ = make_jobs_app()
+    sweep = {"sensor.pitch_m": [3e-6, 5e-6, 7e-6], "sampling.samples_per_pixel": [4, 16]}
+    r = client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE, "sweep": sweep})
+    assert r.status_code == 202, r.text
+    parent = r.json()
+    assert parent["sweep"]["children"] == 6 and len(parent["children"]) == 6
+    done = wait_for(client, parent["id"])
+    assert done["state"] == "succeeded", done
+    assert done["progress"]["fraction"] == 1.0 and done["progress"]["children"]["succeeded"] == 6
+    params = [c["parameters"] for c in done["children"]]
+    assert params[0] == {"sensor.pitch_m": 3e-6, "sampling.samples_per_pixel": 4}
+    assert {(p["sensor.pitch_m"], p["sampling.samples_per_pixel"]) for p in params} == {
+        (a, b) for a in sweep["sensor.pitch_m"] for b in sweep["sampling.samples_per_pixel"]
+    }
+    for child in done["children"]:
+        s = child["summary"]
+        assert s["mean"] is not None and s["estimated_rmse"] > 0 and s["timing_s"] > 0
+        one = copy.deepcopy(CAPTURE)
+        one["sensor"]["pitch_m"] = child["parameters"]["sensor.pitch_m"]
+        one["sampling"]["samples_per_pixel"] = child["parameters"]["sampling.samples_per_pixel"]
+        sync = client.post("/v1/captures?format=exr", json=one).content
+        assert client.get(f"/v1/jobs/{child['id']}/result?format=exr").content == sync
+    # more samples, smaller error: the table is the figures of each child
+    by = {
+        (c["parameters"]["sensor.pitch_m"], c["parameters"]["sampling.samples_per_pixel"]): c["summary"]
+        for c in done["children"]
+    }
+    assert by[(5e-6, 16)]["estimated_rmse"] < by[(5e-6, 4)]["estimated_rmse"]
+    assert client.get(f"/v1/jobs/{parent['id']}/result").status_code == 409
+    # the whole sweep is checked first: a bad child or too many children queue nothing
+    r = client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE, "sweep": {"sensor.rows": [8, 0]}})
+    assert_problem(r, 422, "request.sensor.rows")
+    big = {"sensor.rows": list(range(8, 48)), "sensor.columns": list(range(8, 40))}  # 1280 > 1024
+    assert_problem(client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE, "sweep": big}), 413, "sweep")
+    assert client.delete(f"/v1/jobs/{parent['id']}").status_code == 204
+    assert client.get(f"/v1/jobs/{done['children'][0]['id']}").status_code == 404
+
+
+def test_full_queue_is_503_with_retry_after(make_jobs_app, assert_problem):
+    client, _ = make_jobs_app(max_running_jobs=1, max_queued_jobs=1)
+    codes = [
+        client.post("/v1/jobs", json={"kind": "capture", "request": SLOW_CAPTURE, "reuse": False}).status_code
+        for _ in range(3)
+    ]
+    assert codes[:1] == [202] and 503 in codes, codes
+    r = client.post("/v1/jobs", json={"kind": "capture", "request": SLOW_CAPTURE, "reuse": False})
+    assert_problem(r, 503, "queue")
+    assert int(r.headers["retry-after"]) >= 1
+    for j in client.get("/v1/jobs").json()["jobs"]:
+        client.delete(f"/v1/jobs/{j['id']}")
+
+
+def test_busy_slots_are_503_not_a_blocked_thread(make_jobs_app, assert_problem):
+    client, _ = make_jobs_app(max_concurrent=1, slot_wait_s=0.2)
+    slots = client.app.state.slots
+    with slots:  # the one slot is taken
+        t0 = time.monotonic()
+        r = client.post("/v1/captures", json=capture(rows=8))
+        waited = time.monotonic() - t0
+    assert_problem(r, 503, "slots")
+    assert r.headers["retry-after"] and waited < 5
+    assert client.post("/v1/captures", json=capture(rows=8)).status_code == 200
+
+
+def test_large_synchronous_request_becomes_a_job(make_jobs_app, assert_problem):
+    client, _ = make_jobs_app(sync_max_samples=10_000)
+    r = client.post("/v1/captures?format=exr", json=CAPTURE)  # 65 536 samples
+    assert r.status_code == 202, r.text
+    job = r.json()
+    assert r.headers["location"] == f"/v1/jobs/{job['id']}" and job["kind"] == "capture"
+    assert wait_for(client, job["id"])["state"] == "succeeded"
+    r = client.post("/v1/captures", json=CAPTURE, headers={"X-Sensorium-Mode": "sync"})
+    assert_problem(r, 413, "sync_max_samples")
+    assert client.post("/v1/captures", json=capture(rows=8, columns=8)).status_code == 200  # 1024 samples
+    assert_problem(client.post("/v1/captures", json=capture(rows=0)), 422, "sensor.rows")  # errors as before
+
+
+def test_deadline_fails_a_job(make_jobs_app):
+    client, _ = make_jobs_app(job_deadline_s=0.5)
+    r = client.post("/v1/jobs", json={"kind": "capture", "request": SLOW_CAPTURE})
+    done = wait_for(client, r.json()["id"], timeout_s=60)
+    assert done["state"] == "failed", done
+    assert "job_deadline_s" in done["error"]["detail"][0]["message"]
+
+
+def test_retention_by_bytes_and_age(make_jobs_app):
+    client, jobs = make_jobs_app()
+    ids = [
+        client.post("/v1/jobs", json={"kind": "capture", "request": capture(rows=12 + i)}).json()["id"]
+        for i in range(3)
+    ]
+    views = [wait_for(client, i) for i in ids]
+    sizes = [v["result"]["bytes"] for v in views]
+    object.__setattr__(jobs.settings, "retention_max_bytes", sizes[1] + sizes[2])
+    assert jobs.apply_retention() == {"deleted": 0, "evicted": 1}
+    assert client.get(f"/v1/jobs/{ids[0]}").json()["result"]["status"] == "evicted"  # the oldest went first
+    assert client.get(f"/v1/jobs/{ids[0]}/result").status_code == 410
+    assert client.get(f"/v1/jobs/{ids[2]}/result").status_code == 200
+    assert jobs.results.names() == {ids[1], ids[2]}
+    object.__setattr__(jobs.settings, "retention_age_s", 1e-3)
+    time.sleep(0.01)
+    assert jobs.apply_retention()["deleted"] == 3
+    assert client.get(f"/v1/jobs/{ids[2]}").status_code == 404 and jobs.results.names() == set()
+
+
+def test_records_survive_a_crash(make_jobs_app, tmp_path):
+    data = str(tmp_path / "crash")
+    client, jobs = make_jobs_app(data_dir=data)
+    done = wait_for(client, client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE}).json()["id"])
+    before = client.get(f"/v1/jobs/{done['id']}/result?format=exr").content
+    jobs.close(5)
+    # what a kill -9 leaves: a job marked running, a half-written temporary, a result file without a record
+    db = sqlite3.connect(os.path.join(data, "jobs.sqlite3"))
+    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    assert db.execute("PRAGMA user_version").fetchone()[0] == 1
+    db.execute(
+        "INSERT INTO jobs (id, kind, state, request, request_hash, created_s, started_s, attempts) "
+        "VALUES ('interrupted', 'capture', 'running', ?, 'h', 0, 0, 1)",
+        (json.dumps(done["request"]),),
+    )
+    db.commit()
+    db.close()
+    results = os.path.join(data, "results")
+    open(os.path.join(results, "interrupted.123.456.tmp"), "wb").write(b"partial")
+    open(os.path.join(results, "orphan.result"), "wb").write(b"never recorded")
+    client, jobs = make_jobs_app(data_dir=data)
+    assert jobs.recovered == {"temporaries_removed": 1, "requeued": 1, "failed": 0}
+    assert sorted(os.listdir(results)) == [f"{done['id']}.result"]
+    assert client.get(f"/v1/jobs/{done['id']}/result?format=exr").content == before
+    again = wait_for(client, "interrupted")
+    assert again["state"] == "succeeded" and again["attempts"] == 2
+    assert client.get("/v1/jobs/interrupted/result?format=exr").content == before  # seeded: the same bytes
+    # a result that fails its hash is lost, never served
+    with open(os.path.join(results, f"{done['id']}.result"), "r+b") as f:
+        f.seek(100)
+        f.write(b"\x00corrupt")
+    r = client.get(f"/v1/jobs/{done['id']}/result?format=exr")
+    assert r.status_code == 410 and "hash" in r.json()["detail"][0]["message"]
+    assert client.get(f"/v1/jobs/{done['id']}").json()["result"]["status"] == "lost"
+
+
+def test_events_stream_until_finished(make_jobs_app):
+    client, _ = make_jobs_app()
+    job = client.post("/v1/jobs", json={"kind": "capture", "request": capture(rows=200, columns=200)}).json()
+    events = []
+    with client.stream("GET", f"/v1/jobs/{job['id']}/events") as r:
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/event-stream")
+        name = None
+        for line in r.iter_lines():
+            if line.startswith("event: "):
+                name = line[7:]
+            elif line.startswith("data: "):
+                events.append((name, json.loads(line[6:])))
+    assert events[-1][0] == "end"
+    states = [d["state"] for n, d in events if n == "job"]
+    assert states[-1] == "succeeded" and set(states) <= {"queued", "running", "succeeded"}
+    fractions = [d["progress"].get("fraction", 0) for n, d in events if n == "job"]
+    assert fractions == sorted(fractions)
+    assert client.get("/v1/jobs/none/events").status_code == 404
+
+
+def test_health_reports_the_cluster(make_jobs_app):
+    client, _ = make_jobs_app()
+    wait_for(client, client.post("/v1/jobs", json={"kind": "capture", "request": capture(rows=7)}).json()["id"])
+    h = client.get("/v1/health").json()
+    assert h["status"] == "ok"
+    assert h["jobs"]["cluster"] == "ready" and h["jobs"]["workers"] == 2 and h["jobs"]["queued"] == 0
+    assert h["slots"]["total"] >= 1
