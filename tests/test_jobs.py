@@ -208,14 +208,13 @@ def test_sweep_expands_runs_and_tabulates(make_jobs_app, assert_problem):
 
 def test_full_queue_is_503_with_retry_after(make_jobs_app, assert_problem):
     client, _ = make_jobs_app(max_running_jobs=1, max_queued_jobs=1)
-    codes = [
-        client.post("/v1/jobs", json={"kind": "capture", "request": SLOW_CAPTURE, "reuse": False}).status_code
-        for _ in range(3)
-    ]
-    assert codes[:1] == [202] and 503 in codes, codes
-    r = client.post("/v1/jobs", json={"kind": "capture", "request": SLOW_CAPTURE, "reuse": False})
-    assert_problem(r, 503, "queue")
-    assert int(r.headers["retry-after"]) >= 1
+    sub = {"kind": "capture", "request": SLOW_CAPTURE, "reuse": False}
+    responses = [client.post("/v1/jobs", json=sub) for _ in range(4)]  # one runs (seconds), one waits, then full
+    assert responses[0].status_code == 202
+    busy = [r for r in responses if r.status_code == 503]
+    assert busy, [r.status_code for r in responses]
+    assert_problem(busy[0], 503, "queue")
+    assert int(busy[0].headers["retry-after"]) >= 1
     for j in client.get("/v1/jobs").json()["jobs"]:
         client.delete(f"/v1/jobs/{j['id']}")
 

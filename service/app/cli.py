@@ -58,6 +58,14 @@ def main(argv=None) -> int:
 
         settings = get_settings()
         # the HTTP layer sits above this one: uvicorn imports it by name
-        uvicorn.run("api.app:app", host=args.host or settings.host, port=args.port or settings.port, log_level="info")
+        # SIGTERM: uvicorn stops accepting, waits at most shutdown_timeout_s for requests, then the app's
+        # lifespan stops the jobs (queued again for the next start) and the cluster
+        uvicorn.run(
+            "api.app:app",
+            host=args.host or settings.host,
+            port=args.port or settings.port,
+            log_level="info",
+            timeout_graceful_shutdown=max(1, int(settings.shutdown_timeout_s)),
+        )
         return 0
     return _run(args.command, args)

@@ -1,0 +1,111 @@
+"""The same bytes in every configuration: a capture integrated in one piece by the engine, in ranges of
+tiles in this process (1 or 2 threads, ranges of 1 or 3 tiles, ranges completed out of order), and as
+Dask tasks on the session's LocalCluster of 2 worker processes."""
+
+from __future__ import annotations
+
+import copy
+import random
+
+import pytest
+
+from service.app.capture import capture
+from service.app.codecs import encode
+from service.app.display import display
+from service.app.integration import integrator_override
+from service.app.jobs import Cancelled, CancelToken, TiledIntegrator, local_map
+from service.engine.integrator import tile_photosites
+from service.engine.limits import Limits
+
+LIMITS = Limits(tile_samples=4096)  # the smallest tiles (one sampler block, 1024 photosites): many ranges
+
+LENS = {
+    "scene": {"kind": "slanted_edge", "angle_deg": 5, "contrast": 0.6, "mean_radiance": 0.01},
+    "sensor": {"kind": "ccd", "rows": 80, "columns": 72, "pitch_m": 5e-6, "fill_factor": 0.8},
+    "optics": {"kind": "thin_lens", "focal_length_m": 0.01, "f_number": 2.8, "scene_distance_m": 1.0},
+    "exposure_s": 0.01,
+    "sampling": {"sampler": "sobol", "samples_per_pixel": 32, "seed": 7, "method": "monte_carlo"},
+    "output_quantity": "dn",
+}
+EXACT = copy.deepcopy(LENS)
+EXACT.pop("optics")
+EXACT["scene"] = {"kind": "uniform", "radiance": 0.01}
+EXACT["sampling"] = {"seed": 3}
+DISPLAY = {
+    "image": {"values": [[0, 128, 30], [255, 64, 90]], "dtype": "uint8", "encoding": "srgb"},
+    "display": {"kind": "crt", "mask": "shadow_mask"},
+    "oversampling": 6,
+    "sampling": {"samples_per_pixel": 16, "seed": 2},
+}
+
+
+def shuffled(mapper, seed=0):
+    """A mapper returning the ranges in a random order (as Dask may)."""
+
+    def m(integrand, sampler, ranges):
+        out = list(mapper(integrand, sampler, ranges))
+        random.Random(seed).shuffle(out)
+        return iter(out)
+
+    return m
+
+
+def _bytes(run, request, integrator=None):
+    if integrator is None:
+        return [encode(run(request, LIMITS), f) for f in ("exr", "png")]
+    with integrator_override(integrator):
+        out = [encode(run(request, LIMITS), f) for f in ("exr", "png")]
+    assert integrator.used
+    return out
+
+
+@pytest.mark.parametrize(
+    ("run", "request_"), [(capture, LENS), (capture, EXACT), (display, DISPLAY)], ids=["lens_dn", "exact", "display"]
+)
+def test_same_bytes_under_any_tiling(run, request_, dask_cluster):
+    from service.app.jobs.cluster import Cluster, dask_mapper
+
+    reference = _bytes(run, request_)
+    configurations = {
+        "1 tile per range, 1 thread": TiledIntegrator(local_map()),
+        "3 tiles per range, 2 threads": TiledIntegrator(local_map(workers=2), tiles_per_range=3),
+        "out of order": TiledIntegrator(shuffled(local_map(), 1), tiles_per_range=2),
+    }
+    for name, integ in configurations.items():
+        assert _bytes(run, request_, integ) == reference, name
+    cluster = Cluster(dask_cluster.scheduler_address)
+    try:
+        integ = TiledIntegrator(dask_mapper(cluster, CancelToken(), in_flight=4), tiles_per_range=2)
+        assert _bytes(run, request_, integ) == reference, "Dask, 2 worker processes"
+    finally:
+        cluster.close()
+
+
+def test_tiles_report_progress_and_stop_when_cancelled():
+    seen = []
+    token = CancelToken()
+
+    def progress(done, tiles, samples):
+        seen.append((done, tiles, samples))
+        if done >= 3:
+            token.cancel("stop here")
+
+    big = copy.deepcopy(LENS)
+    big["sensor"].update(rows=128, columns=96)
+    with pytest.raises(Cancelled, match="stop here"):
+        with integrator_override(TiledIntegrator(local_map(token), progress=progress)):
+            capture(big, LIMITS)
+    tiles = seen[0][1]
+    assert tiles > 3 and seen[0][0] == 0
+    assert [d for d, _, _ in seen] == [0, 1, 2, 3]  # one range past the cancellation, no more
+    assert seen[-1][2] == 3 * tile_photosites(32, 4096) * 32  # the samples of 3 tiles
+
+
+def test_adaptive_requests_run_in_one_piece():
+    adaptive = copy.deepcopy(LENS)
+    adaptive["sampling"].update(target_rel_error=0.05, max_samples_per_pixel=128)
+    integ = TiledIntegrator(local_map())
+    with integrator_override(integ):
+        mine = encode(capture(adaptive, LIMITS), "exr")
+    assert not integ.used
+    assert mine == encode(capture(adaptive, LIMITS), "exr")
