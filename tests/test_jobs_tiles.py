@@ -67,15 +67,15 @@ def test_same_bytes_under_any_tiling(run, request_, dask_cluster):
 
     reference = _bytes(run, request_)
     configurations = {
-        "1 tile per range, 1 thread": TiledIntegrator(local_map()),
-        "3 tiles per range, 2 threads": TiledIntegrator(local_map(workers=2), tiles_per_range=3),
-        "out of order": TiledIntegrator(shuffled(local_map(), 1), tiles_per_range=2),
+        "1 tile per range, 1 thread": TiledIntegrator(local_map(), exclusive=True),
+        "3 tiles per range, 2 threads": TiledIntegrator(local_map(workers=2), tiles_per_range=3, exclusive=True),
+        "out of order": TiledIntegrator(shuffled(local_map(), 1), tiles_per_range=2, exclusive=True),
     }
     for name, integ in configurations.items():
         assert _bytes(run, request_, integ) == reference, name
     cluster = Cluster(dask_cluster.scheduler_address)
     try:
-        integ = TiledIntegrator(dask_mapper(cluster, CancelToken(), in_flight=4), tiles_per_range=2)
+        integ = TiledIntegrator(dask_mapper(cluster, CancelToken(), in_flight=4), tiles_per_range=2, exclusive=True)
         assert _bytes(run, request_, integ) == reference, "Dask, 2 worker processes"
     finally:
         cluster.close()
@@ -93,7 +93,7 @@ def test_tiles_report_progress_and_stop_when_cancelled():
     big = copy.deepcopy(LENS)
     big["sensor"].update(rows=128, columns=96)
     with pytest.raises(Cancelled, match="stop here"):
-        with integrator_override(TiledIntegrator(local_map(token), progress=progress)):
+        with integrator_override(TiledIntegrator(local_map(token), progress=progress, exclusive=True)):
             capture(big, LIMITS)
     tiles = seen[0][1]
     assert tiles > 3 and seen[0][0] == 0
@@ -104,7 +104,7 @@ def test_tiles_report_progress_and_stop_when_cancelled():
 def test_adaptive_requests_run_in_one_piece():
     adaptive = copy.deepcopy(LENS)
     adaptive["sampling"].update(target_rel_error=0.05, max_samples_per_pixel=128)
-    integ = TiledIntegrator(local_map())
+    integ = TiledIntegrator(local_map(), exclusive=True)
     with integrator_override(integ):
         mine = encode(capture(adaptive, LIMITS), "exr")
     assert not integ.used
