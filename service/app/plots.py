@@ -23,12 +23,14 @@ from service.engine.analysis import Aliasing, Pattern, Spectrum
 
 __all__ = [
     "aliasing_figure_png",
+    "capture_figure",
     "capture_figure_png",
     "characterization_figure_png",
     "color_checker_figure_png",
     "retina_figure_png",
     "sfr_figure_png",
     "snr_figure_png",
+    "filter_figure",
     "filter_figure_png",
     "mosaic_figure_png",
     "pattern_figure_png",
@@ -65,6 +67,12 @@ def pattern_figure_png(pattern: Pattern, spectrum: Spectrum) -> bytes:
 
 def filter_figure_png(desc: dict) -> bytes:
     """PNG: h(x) and H(f) of a :func:`describe_filter` result."""
+    return _png(filter_figure(desc))
+
+
+def filter_figure(desc: dict) -> Figure:
+    """The figure of :func:`filter_figure_png`: a title naming the filter and its parameters, both panels with
+    axis labels and units."""
     fig = Figure(figsize=(10, 4), dpi=90)
     a, b = fig.subplots(1, 2)
     a.plot(desc["x"], desc["values"], "k-")
@@ -82,9 +90,7 @@ def filter_figure_png(desc: dict) -> bytes:
     b.set_title("frequency response H(f)")
     b.legend()
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    return fig
 
 
 def aliasing_figure_png(res: Aliasing) -> bytes:
@@ -237,11 +243,25 @@ def capture_figure_png(
 ) -> bytes:
     """A capture as a figure: a true-colour picture (``rgb``: 8-bit or [0, 1] (rows, columns, 3)) or false colour
     with a colour bar in ``units``; a scale bar in µm on the sensor; axes in µm when ``axes``."""
+    return _png(capture_figure(image, pitch_m, title, units, rgb=rgb, axes=axes, cmap=cmap))
+
+
+def capture_figure(
+    image: np.ndarray,
+    pitch_m: float,
+    title: str,
+    units: str,
+    *,
+    rgb: bool = False,
+    axes: bool = False,
+    cmap: str = "viridis",
+) -> Figure:
+    """The figure of :func:`capture_figure_png`."""
     img = np.asarray(image)
     h, w = img.shape[:2]
     um = pitch_m * 1e6
     aspect = w / max(h, 1)
-    fig = Figure(figsize=(min(12.0, 4.0 + 5.0 * aspect), 5.2), dpi=100)
+    fig = Figure(figsize=(min(13.0, max(4.5, 1.2 + 4.6 * aspect + (0 if rgb else 1.4))), 5.2), dpi=100)
     ax = fig.add_subplot(1, 1, 1)
     if axes:
         extent = (-w / 2 * um, w / 2 * um, -h / 2 * um, h / 2 * um)
@@ -267,7 +287,7 @@ def capture_figure_png(
         _scale_bar(ax, w, h, um)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    return _png(fig)
+    return fig
 
 
 def retina_figure_png(picture: np.ndarray, span_m: float, title: str, counts: tuple[int, int, int]) -> bytes:
