@@ -387,3 +387,66 @@ def test_16384_squared_image_streams_with_bounded_memory(tmp_path):
         r0, c0 = 192 + 1000 * i, 192 + 1000 * j
         ref = float(np.asarray(img[r0 : r0 + 1000, c0 : c0 + 1000], dtype=np.float64).mean())
         assert got[i, j] == pytest.approx(ref, rel=1e-12)
+
+
+# ---------------------------------------------------------------- raster decoding
+def _upload(client, data: bytes) -> str:
+    up = client.post("/v1/assets", content=data)
+    assert up.status_code == 201, up.text
+    return up.json()["id"]
+
+
+def test_sixteen_bit_grey_png_and_tiff_decode_by_their_transfer_function(client):
+    from service.app.scene_data import decode_image
+    from service.app.scene_specs import ImageScene as Spec
+
+    codes = np.array([[0, 1000], [30000, 65535]], dtype=np.uint16)
+    for fmt in ("PNG", "TIFF"):
+        buf = io.BytesIO()
+        Image.fromarray(codes).save(buf, format=fmt)
+        ref = _upload(client, buf.getvalue())
+        for tf, expected in (
+            ("srgb", colour.cctf_decoding(codes / 65535.0, function="sRGB")),
+            ("linear", codes / 65535.0),
+        ):
+            dec = decode_image(Spec(kind="image", source=ref, width_m=1e-5, transfer_function=tf), Limits())
+            np.testing.assert_allclose(dec.lut[dec.levels], expected, rtol=1e-12, atol=1e-15)
+
+
+def test_sixteen_bit_colour_png_is_refused_not_truncated(client):
+    import struct
+    import zlib
+
+    a = np.array([[[1000, 30000, 65535], [5, 6, 7]]], dtype=">u2")
+    raw = b"".join(b"\x00" + row.tobytes() for row in a)
+
+    def chunk(t, d):
+        return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xFFFFFFFF)
+
+    png = (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", 2, 1, 16, 2, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(raw))
+        + chunk(b"IEND", b"")
+    )
+    resp = client.post(
+        "/v1/captures", json=_capture_body({"kind": "image", "source": _upload(client, png), "width_m": 1})
+    )
+    assert resp.status_code == 422 and "16-bit colour" in resp.json()["detail"][0]["message"]
+
+
+def test_jpeg_and_rgba_png_decode_to_linear_rgb(client):
+    from service.app.scene_data import decode_image
+    from service.app.scene_specs import ImageScene as Spec
+
+    rgba = np.zeros((4, 4, 4), dtype=np.uint8)
+    rgba[..., 0], rgba[..., 3] = 200, 128
+    buf = io.BytesIO()
+    Image.fromarray(rgba, "RGBA").save(buf, format="PNG")
+    dec = decode_image(Spec(kind="image", source=_upload(client, buf.getvalue()), width_m=1e-5), Limits())
+    assert dec.kind == "rgb" and "alpha dropped" in dec.note
+    assert dec.lut[dec.levels][0, 0, 0] == pytest.approx(colour.cctf_decoding(200 / 255, function="sRGB"))
+    buf = io.BytesIO()
+    Image.fromarray(np.full((8, 8, 3), 128, dtype=np.uint8), "RGB").save(buf, format="JPEG", quality=95)
+    dec = decode_image(Spec(kind="image", source=_upload(client, buf.getvalue()), width_m=1e-5), Limits())
+    assert dec.kind == "rgb" and abs(int(dec.levels[4, 4, 1]) - 128) <= 2

@@ -249,7 +249,7 @@ def test_no_emitter_warns_and_is_black(client):
     assert r.status_code == 200
     j = r.json()
     assert np.all(np.array(j["mean"]) == 0)
-    assert any("no emitter" in w and "black" in w for w in j["plan"]["warnings"])
+    assert any("no emitter" in w["message"] and "black" in w["message"] for w in j["plan"]["warnings"])
 
 
 # ---------------------------------------------------------------- determinism, batching, cache

@@ -253,7 +253,7 @@ def _dir_bytes(d: str) -> int:
 def store(data: bytes, fmt: str | None = None) -> AssetInfo:
     """Check and keep an uploaded asset; returns its info (id ``asset:<sha256 of the bytes>``).
 
-    ``fmt`` (png, jpeg, exr, obj, ply, spd) is required for the text formats and must agree with the
+    ``fmt`` (png, jpeg, exr, tiff, npy, npz, obj, ply, spd) is required for the text formats and must agree with the
     content for the binary ones.  Raises InputError (422) / LimitError (413) naming ``body`` or ``format``.
     """
     limit = max_asset_bytes()

@@ -194,7 +194,14 @@ class RayScene:
             )
         warnings = self.warnings()
         if warnings:
-            plan["warnings"] = warnings
+            # the plan's warnings are {code, message, figure, threshold, unit} (service.app.plan_warnings)
+            figures = {"no_emitter": (0.0, "emitters"), "non_finite_radiance": (float(self.non_finite), "rays")}
+            for w in warnings:
+                code = "no_emitter" if "no emitter" in w else "non_finite_radiance"
+                fig, unit = figures[code]
+                plan.setdefault("warnings", []).append(
+                    {"code": code, "message": w, "figure": fig, "threshold": 0.0, "unit": unit}
+                )
             plan["notes"].extend("warning: " + w for w in warnings)
 
     def describe(self) -> dict:
