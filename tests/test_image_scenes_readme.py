@@ -1,7 +1,8 @@
 """Every example of the README, run as written against the real app (issue 14): each must succeed and its output
 must be neither blank (one value everywhere) nor saturated (DN at the ADC's top code, or a "clipped" warning).
 
-The README's shell is read by a small interpreter of the forms it uses: ``curl -s -X POST 'URL' … -d '{json}'``
+The jobs example (asynchronous, two 2048² captures) is left to the jobs tests.  The README's shell is read by a
+small interpreter of the forms it uses: ``curl -s -X POST 'URL' … -d '{json}'``
 with ``-o FILE`` or ``| head -c N``, ``ID=$(curl -s --data-binary @FILE 'URL' | python3 …)`` (an upload; ``$ID``
 is then substituted), and the Python block (run as is).  ``photo.png`` is the one file the README assumes the
 reader has: the test writes a synthetic photograph there.
@@ -65,6 +66,9 @@ def _photo(path: Path) -> None:
 def check_not_blank_nor_saturated(content: bytes, kind: str, where: str) -> None:
     if kind == "json":
         body = json.loads(content)
+        if "mean" not in body:  # an analysis: its own figures, checked by its own tests
+            assert body, f"{where}: empty"
+            return
         mean = np.asarray(body["mean"], dtype=np.float64)
         assert np.all(np.isfinite(mean)), where
         if "uniform" not in json.dumps(body.get("plan", {}).get("dimensions", {})):
@@ -161,6 +165,8 @@ def test_readme_example_runs_and_is_neither_blank_nor_saturated(setup, block, mo
         assert np.all(np.isfinite(r.mean)) and r.mean.max() > 0
         assert not [w for w in r.plan["warnings"] if w["code"] == "clipped"]
         return
+    if "/v1/jobs" in block:
+        pytest.skip("asynchronous jobs (two 2048² captures, polled): run by tests/test_jobs*.py")
     env: dict = {}
     cmds = [c for c in commands(block) if c.startswith(("curl", "ID="))]
     assert cmds, block
