@@ -17,6 +17,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from service.app import Limits
+from service.app import scenes as scenes_app
 from service.app.integration import integrator_override
 from service.app.jobs import (
     Cancelled,
@@ -260,6 +261,7 @@ def create_app(
     app.state.slots = Slots(max_concurrent, settings.slot_wait_s)
     app.state.jobs = jobs_of
     app.state.jobs_started = lambda: made[0] if made else None
+    scenes_app.clean_leftovers()  # partial uploads and scratch files of killed processes
     errors.install(app)
     _install_job_errors(app)
     app.add_middleware(SyncGuard, settings=settings, jobs_of=jobs_of, limits_of=lambda: app.state.limits)

@@ -13,15 +13,24 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from service.app import InputError
 from service.app.validation import field_error
 
-__all__ = ["error_body", "install"]
+__all__ = ["MAX_ERROR_ITEMS", "error_body", "install"]
+
+#: most ``detail`` items in one error body; the rest are counted in ``omitted``
+MAX_ERROR_ITEMS = 20
 
 log = logging.getLogger("sensorium.api")
 
 
-def error_body(error: str, items) -> dict:
+def error_body(error: str, items, omitted: int = 0) -> dict:
     """The error body: ``error`` (invalid_request, too_large, http_error or internal_error) and one
-    ``{"field", "message"}`` per (field, message) of ``items``."""
-    return {"error": error, "detail": [{"field": f, "message": m} for f, m in items]}
+    ``{"field", "message"}`` per (field, message) of ``items`` (at most :data:`MAX_ERROR_ITEMS`); when items
+    were left out, ``omitted`` says how many."""
+    items = list(items)
+    omitted += max(0, len(items) - MAX_ERROR_ITEMS)
+    body: dict = {"error": error, "detail": [{"field": f, "message": m} for f, m in items[:MAX_ERROR_ITEMS]]}
+    if omitted:
+        body["omitted"] = omitted
+    return body
 
 
 def install(app: FastAPI) -> None:
@@ -30,14 +39,16 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):
+        errs = exc.errors()
         items = []
-        for e in exc.errors():
+        for e in errs[:MAX_ERROR_ITEMS]:
             msg = e.get("msg", "invalid")
             if e.get("type") == "json_invalid":
                 items.append(("body", "request body is not valid JSON: " + str(e.get("ctx", {}).get("error", msg))))
                 continue
             items.append(field_error(e))
-        return JSONResponse(status_code=422, content=error_body("invalid_request", items))
+        omitted = max(0, len(errs) - MAX_ERROR_ITEMS)
+        return JSONResponse(status_code=422, content=error_body("invalid_request", items, omitted))
 
     @app.exception_handler(InputError)
     async def _input(request: Request, exc: InputError):
@@ -46,7 +57,17 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
-        return JSONResponse(status_code=exc.status_code, content=error_body("http_error", [("path", str(exc.detail))]))
+        # 400: a body FastAPI could not parse (too deeply nested, an unsupported content-encoding, ...);
+        # 405 keeps Starlette's Allow header (RFC 9110 §15.5.6)
+        if exc.status_code == 400:
+            kind, field = "invalid_request", "body"
+        else:
+            kind, field = "http_error", "method" if exc.status_code == 405 else "path"
+        return JSONResponse(
+            status_code=exc.status_code,
+            content=error_body(kind, [(field, str(exc.detail))]),
+            headers=getattr(exc, "headers", None),
+        )
 
     @app.exception_handler(Exception)
     async def _internal(request: Request, exc: Exception):

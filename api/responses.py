@@ -36,8 +36,14 @@ TIMING_HEADER = "X-Sensorium-Timing-s"
 def error_responses(
     *, not_found: str | None = None, too_large: str = "request too large for the configured limits"
 ) -> dict[int | str, dict[str, Any]]:
-    """The error responses of a route: 404 (when ``not_found`` says what is missing), 413, 422 and 500."""
-    out: dict[int | str, dict[str, Any]] = {}
+    """The error responses of a route: 400, 404 (when ``not_found`` says what is missing), 413, 422 and 500."""
+    out: dict[int | str, dict[str, Any]] = {
+        400: {
+            "model": ErrorResponse,
+            "description": "a body that cannot be parsed (nested deeper than the JSON parser allows, an unsupported "
+            "Content-Encoding such as gzip); `field` is `body`",
+        }
+    }
     if not_found is not None:
         out[404] = {"model": ErrorResponse, "description": not_found}
     out[413] = {"model": ErrorResponse, "description": too_large}
@@ -60,7 +66,7 @@ def documented(
     returns, e.g. "image/png"), then ``errors`` (none if None)."""
     ok: dict[str, Any] = {"model": model}
     if media:
-        ok["content"] = {m: {} for m in media}
+        ok["content"] = {m: {"schema": {"type": "string", "format": "binary"}} for m in media}
     if description is not None:
         ok["description"] = description
     return {200: ok, **(errors or {})}

@@ -6,7 +6,7 @@ routers return the bytes the application layer encoded; these models document th
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
@@ -124,13 +124,19 @@ class FieldError(BaseModel):
 
 
 class ErrorResponse(BaseModel):
-    error: str = Field(description="invalid_request, too_large or internal_error")
-    detail: list[FieldError]
+    """Every error's body (4xx and 5xx)."""
+
+    error: Literal["invalid_request", "too_large", "http_error", "internal_error"] = Field(
+        description="invalid_request (400, 422), too_large (413), http_error (404, 405) or internal_error (500)"
+    )
+    detail: list[FieldError] = Field(min_length=1, description="what is wrong, one item per field (at most 20)")
+    omitted: int | None = Field(None, ge=1, description="items left out of detail (only present when some were)")
 
 
 class HealthResponse(BaseModel):
-    status: str
-    version: str
+    status: Literal["ok"]
+    version: str | None = Field(None, description="the service's version (only with SENSORIUM_EXPOSE_VERSIONS)")
+    mitsuba_version: str | None = Field(None, description="Mitsuba's version (only with SENSORIUM_EXPOSE_VERSIONS)")
     slots: dict[str, int] | None = Field(None, description="synchronous simulation slots: total and in use")
     jobs: dict[str, Any] | None = Field(
         None, description="the job cluster once started: state, scheduler, workers, queued and running jobs"

@@ -27,6 +27,7 @@ from typing import Annotated, Any, Literal, Self, get_args
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
 from service.engine.filters import FilterName
+from service.engine.strict import strict_scalars
 
 __all__ = [
     "DISPLAY_KINDS",
@@ -66,6 +67,7 @@ class Spec(BaseModel):
     service.app.requests."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    _strict = model_validator(mode="before")(classmethod(strict_scalars))  # bool ≠ int ≠ float
 
 
 class ImageSpec(Spec):

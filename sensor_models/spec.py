@@ -25,6 +25,8 @@ from typing import Annotated, Any, Literal, Self, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationInfo, field_validator, model_validator
 
+from service.engine.strict import strict_scalars
+
 from .ccd import ccd_default, cfa_pattern, electronics_default
 from .presets import PRESETS, PresetName
 
@@ -56,6 +58,7 @@ class Spec(BaseModel):
     this module can be imported before service.app.requests, which imports it."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    _strict = model_validator(mode="before")(classmethod(strict_scalars))  # bool ≠ int ≠ float
 
 
 ClassName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_+\-]{1,32}$")]
@@ -152,7 +155,7 @@ class CCDSensor(Spec):
     )
     rows: int = Field(48, ge=1, le=65536, description="photosite rows")
     columns: int = Field(48, ge=1, le=65536, description="photosite columns")
-    pitch_m: float = Field(5e-6, gt=0.0, le=1e-2, description="photosite pitch, metres")
+    pitch_m: float = Field(5e-6, ge=1e-8, le=1e-2, description="photosite pitch, metres (≥ 10 nm)")
     fill_factor: float = Field(
         ccd_default("fill_factor"), gt=0.0, le=1.0, description="light-sensitive fraction of the pixel area, (0, 1]"
     )
@@ -308,9 +311,11 @@ class CharacterizationRequest(Spec):
     channels: list[ClassName] | None = Field(
         None, min_length=1, max_length=64, description="colour-filter classes to characterise (default: all)"
     )
-    exposure_s: float = Field(0.01, gt=0.0, le=3600.0, description="exposure time of the flat-field series, s")
+    exposure_s: float = Field(
+        0.01, ge=1e-9, le=3600.0, description="exposure time of the flat-field series, s (≥ 1 ns)"
+    )
     illumination_f_number: float = Field(
-        8.0, gt=0.0, le=1000.0, description="f-number of the homogeneous disk light source (EMVA 1288: 8)"
+        8.0, ge=0.5, le=1000.0, description="f-number of the homogeneous disk light source (EMVA 1288: 8)"
     )
     roi_rows: int | None = Field(
         None,
@@ -322,7 +327,7 @@ class CharacterizationRequest(Spec):
     steps: int = Field(50, ge=10, le=200, description="irradiation steps from dark to past saturation")
     refine_steps: int = Field(24, ge=0, le=100, description="extra steps around the saturation point")
     dark_pairs: int = Field(4, ge=1, le=64, description="pairs of dark frames at exposure_s")
-    dark_exposures_s: list[Annotated[float, Field(gt=0.0, le=3600.0)]] | None = Field(
+    dark_exposures_s: list[Annotated[float, Field(ge=1e-9, le=3600.0)]] | None = Field(
         None,
         min_length=2,
         max_length=64,

@@ -91,7 +91,7 @@ def assert_problem():
         assert resp.status_code == status, f"expected {status}, got {resp.status_code}: {resp.text[:500]}"
         assert resp.headers["content-type"].startswith("application/json"), resp.headers["content-type"]
         body = resp.json()
-        assert set(body) == {"error", "detail"}, body
+        assert {"error", "detail"} <= set(body) <= {"error", "detail", "omitted"}, body
         assert isinstance(body["error"], str) and body["error"], body
         assert isinstance(body["detail"], list) and body["detail"], body
         for item in body["detail"]:

@@ -55,8 +55,7 @@ def test_health(client):
     r = client.get("/v1/health")
     assert r.status_code == 200
     body = r.json()
-    assert body["status"] == "ok"
-    assert isinstance(body.get("version"), str) and body["version"]
+    assert body == {"status": "ok"}  # versions only with SENSORIUM_EXPOSE_VERSIONS (issue 16.9)
 
 
 def test_openapi_lists_simulation_routes(client):

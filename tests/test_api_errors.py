@@ -347,7 +347,9 @@ def test_route_exception_is_500_problem(make_client):
 
 def test_unknown_route_and_method(client, assert_problem):
     assert_problem(client.get("/v1/nowhere"), 404, "path")
-    assert_problem(client.get("/v1/captures"), 405, "path")
+    r = client.get("/v1/captures")
+    assert_problem(r, 405, "method")
+    assert r.headers["allow"] == "POST"  # RFC 9110 §15.5.6 (issue 16.8)
 
 
 # ---------------------------------------------------------------- never a 500 on bad input

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
+from starlette.concurrency import run_in_threadpool
 
 from service.app import scenes
 from service.app.codecs import json_bytes
@@ -41,7 +43,22 @@ def get_scene(name: str) -> Response:
         raise HTTPException(status_code=404, detail=str(exc)) from None
 
 
-@router.post("/assets", status_code=201, responses=_ERRORS, summary="Upload a file a 3-D scene may reference")
+_UPLOAD_BODY = {
+    "requestBody": {
+        "required": True,
+        "description": "the file itself (at most SENSORIUM_MAX_ASSET_BYTES bytes)",
+        "content": {"application/octet-stream": {"schema": {"type": "string", "format": "binary"}}},
+    }
+}
+
+
+@router.post(
+    "/assets",
+    status_code=201,
+    responses=_ERRORS,
+    summary="Upload a file a 3-D scene may reference",
+    openapi_extra=_UPLOAD_BODY,
+)
 async def upload_asset(
     request: Request,
     format: Literal["png", "jpeg", "exr", "tiff", "npy", "npz", "obj", "ply", "spd"] | None = Query(
@@ -54,14 +71,25 @@ async def upload_asset(
 ) -> Response:
     """The raw request body is the file.  It is checked (format by content, size, image pixels, mesh
     elements) and stored under the service's asset directory by the SHA-256 of its content; the returned
-    `id` ("asset:<sha256>") is what a scene's `filename` names."""
+    `id` ("asset:<sha256>") is what a scene's `filename` names.
+
+    The body streams into a part file in the service's asset directory; reading and checking it runs on a
+    worker thread, so the event loop (and `/v1/health`) stays responsive during uploads."""
     t0 = time.perf_counter()
-    chunks, size = [], 0
-    async for chunk in request.stream():
-        size += len(chunk)
-        scenes.check_upload_size(size)
-        chunks.append(chunk)
-    return _json(scenes.store_asset(b"".join(chunks), format), t0, status=201)
+    part = scenes.upload_part_path()
+    try:
+        size = 0
+        with open(part, "wb") as fh:
+            async for chunk in request.stream():
+                size += len(chunk)
+                scenes.check_upload_size(size)
+                if chunk:
+                    await run_in_threadpool(fh.write, chunk)
+        entry = await run_in_threadpool(scenes.commit_upload, part, format)
+    finally:
+        if os.path.exists(part):  # refused, or the client went away
+            os.unlink(part)
+    return _json(entry, t0, status=201)
 
 
 @router.get("/assets", responses=_ERRORS, summary="The uploaded assets")

@@ -66,6 +66,7 @@ def main(argv=None) -> int:
             port=args.port or settings.port,
             log_level="info",
             timeout_graceful_shutdown=max(1, int(settings.shutdown_timeout_s)),
+            server_header=False,  # no "server: uvicorn" header
         )
         return 0
     return _run(args.command, args)

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -78,14 +76,9 @@ def exr_bytes(channels: dict[str, np.ndarray], header: dict[str, Any]) -> bytes:
 
     data = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
     head = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **header}
-    fd, path = tempfile.mkstemp(suffix=".exr")
-    os.close(fd)
-    try:
-        OpenEXR.File(head, data).write(path)
-        with open(path, "rb") as f:
-            return f.read()
-    finally:
-        os.unlink(path)
+    out = io.BytesIO()  # in memory: no temporary file outside the service's directory
+    OpenEXR.File(head, data).write(out)
+    return out.getvalue()
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:

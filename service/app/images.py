@@ -8,8 +8,6 @@ from __future__ import annotations
 import base64
 import binascii
 import io
-import os
-import tempfile
 
 import numpy as np
 
@@ -90,7 +88,9 @@ def _decode_png(data: bytes, limits: Limits, field: str) -> np.ndarray:
         im.load()
     except InputError:
         raise
-    except (UnidentifiedImageError, OSError, ValueError, Image.DecompressionBombError) as exc:
+    except Image.DecompressionBombError:
+        raise LimitError(field, f"the PNG's pixels exceed the limit of {limits.max_display_pixels}") from None
+    except (UnidentifiedImageError, OSError, ValueError) as exc:
         raise InputError(field, f"cannot decode PNG: {exc}") from None
     mode = im.mode
     if mode in ("I;16", "I;16B", "I;16L", "I"):
@@ -108,23 +108,28 @@ def _decode_png(data: bytes, limits: Limits, field: str) -> np.ndarray:
 def _decode_exr(data: bytes, limits: Limits, field: str) -> np.ndarray:
     import OpenEXR  # noqa: PLC0415  (binary extension, loaded on the first EXR input)
 
-    fd, path = tempfile.mkstemp(suffix=".exr")
+    # read from memory (no temporary file), the header first: pixels and channels × pixels are checked
+    # before anything is decoded
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        try:
-            exr = OpenEXR.File(path, separate_channels=True)
-            header = exr.header()
-            (x0, y0), (x1, y1) = header["dataWindow"]
-            if (int(x1) - int(x0) + 1) * (int(y1) - int(y0) + 1) > limits.max_display_pixels:
-                raise LimitError(field, "EXR image exceeds the pixel limit")
-            ch = {k: np.asarray(v.pixels, dtype=np.float64) for k, v in exr.channels().items()}
-        except InputError:
-            raise
-        except Exception as exc:  # the binding raises plain Exceptions for corrupt files
-            raise InputError(field, "cannot decode OpenEXR: " + str(exc).replace(path, "<upload>")) from None
-    finally:
-        os.unlink(path)
+        header = OpenEXR.File(io.BytesIO(data), header_only=True).header()
+        (x0, y0), (x1, y1) = header["dataWindow"]
+        pixels = (int(x1) - int(x0) + 1) * (int(y1) - int(y0) + 1)
+        n_channels = len(header.get("channels") or [])
+    except Exception as exc:  # noqa: BLE001 - the binding raises plain Exceptions for corrupt files
+        raise InputError(field, f"cannot decode OpenEXR: {exc}") from None
+    if pixels > limits.max_display_pixels:
+        raise LimitError(field, f"EXR image of {pixels} pixels exceeds the limit of {limits.max_display_pixels}")
+    if n_channels * pixels > 4 * limits.max_display_pixels:
+        raise LimitError(
+            field,
+            f"{n_channels} channels × {pixels} pixels exceed 4 × {limits.max_display_pixels} channel values "
+            "(give R, G, B or Y, and at most a few more channels)",
+        )
+    try:
+        exr = OpenEXR.File(io.BytesIO(data), separate_channels=True)
+        ch = {k: np.asarray(v.pixels, dtype=np.float64) for k, v in exr.channels().items() if k in ("R", "G", "B", "Y")}
+    except Exception as exc:  # noqa: BLE001 - the binding raises plain Exceptions for corrupt files
+        raise InputError(field, f"cannot decode OpenEXR: {exc}") from None
     if all(c in ch for c in "RGB"):
         arr = np.stack([ch["R"], ch["G"], ch["B"]], axis=-1)
     elif "Y" in ch:

@@ -20,6 +20,7 @@ from service.app.pipeline import PipelineSpec
 from service.app.scene_specs import DEFAULT_GREY_RADIANCE, ColorCheckerScene, ImageScene
 from service.engine.poisson import METHODS
 from service.engine.samplers import SAMPLER_NAMES
+from service.engine.strict import strict_scalars
 
 __all__ = [
     "CCDSensor",
@@ -61,11 +62,19 @@ __all__ = [
 
 class Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    _strict = model_validator(mode="before")(classmethod(strict_scalars))  # bool ≠ int ≠ float
 
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Radiance = Annotated[float, Field(ge=0.0, le=1e12, description="spectral radiance, W·sr⁻¹·m⁻²·nm⁻¹")]
-Length = Annotated[float, Field(gt=0.0, le=10.0, description="metres")]
+#: the smallest length a request may give, metres: 1 pm (no camera or chart is smaller; below it the products of
+#: lengths underflow double precision)
+MIN_LENGTH_M = 1e-12
+#: the shortest focal length, metres (1 µm: smaller is not a camera)
+MIN_FOCAL_LENGTH_M = 1e-6
+#: the shortest exposure, seconds (1 ns)
+MIN_EXPOSURE_S = 1e-9
+Length = Annotated[float, Field(ge=MIN_LENGTH_M, le=10.0, description="metres")]
 #: the description of a level whose default is DEFAULT_GREY_RADIANCE (grey) or 1 (with a spectrum)
 _LEVEL = (
     f"; default {DEFAULT_GREY_RADIANCE:g} W·sr⁻¹·m⁻²·nm⁻¹ ≈ 100 cd/m² (about an indoor scene) for a grey scene, "
@@ -303,9 +312,13 @@ class PinholeOptics(Spec):
     """A pinhole camera: one ray per sensor point, throughput πa²/(f² + a²)·cos⁴θ (exact projected solid angle)."""
 
     kind: Literal["pinhole"]
-    focal_length_m: float = Field(0.05, gt=0.0, le=10.0, description="pinhole-to-sensor distance, metres")
+    focal_length_m: float = Field(
+        0.05, ge=MIN_FOCAL_LENGTH_M, le=10.0, description="pinhole-to-sensor distance, metres (≥ 1 µm)"
+    )
     f_number: float = Field(8.0, ge=0.5, le=1000.0, description="focal length / pinhole diameter")
-    scene_distance_m: float = Field(1.0, gt=0.0, le=1e6, description="distance of the scene plane, metres")
+    scene_distance_m: float = Field(
+        1.0, ge=MIN_FOCAL_LENGTH_M, le=1e6, description="distance of the scene plane, metres"
+    )
     diffraction: bool = Field(False, description="apply the Airy PSF of the f-number at each wavelength")
 
 
@@ -313,12 +326,14 @@ class ThinLensOptics(Spec):
     """A thin lens: pupil sampled, so defocus and cos⁴ fall-off emerge from the integral."""
 
     kind: Literal["thin_lens"]
-    focal_length_m: float = Field(0.05, gt=0.0, le=10.0, description="metres")
+    focal_length_m: float = Field(0.05, ge=MIN_FOCAL_LENGTH_M, le=10.0, description="metres (≥ 1 µm)")
     f_number: float = Field(2.8, ge=0.5, le=1000.0, description="focal length / entrance pupil diameter")
     focus_distance_m: float | Literal["infinity"] | None = Field(
         None, description='metres, or "infinity"; null = the scene distance (the scene plane in focus)'
     )
-    scene_distance_m: float = Field(1.0, gt=0.0, le=1e9, description="distance of the scene plane, metres")
+    scene_distance_m: float = Field(
+        1.0, ge=MIN_FOCAL_LENGTH_M, le=1e9, description="distance of the scene plane, metres"
+    )
     diffraction: bool = Field(False, description="apply the Airy PSF of the working f-number at each wavelength")
 
     @model_validator(mode="after")
@@ -431,10 +446,10 @@ class CaptureRequest(Spec):
     )
     exposure_s: float = Field(
         0.005,
-        gt=0.0,
+        ge=MIN_EXPOSURE_S,
         le=3600.0,
-        description="exposure (integration) time, seconds; the default 5 ms keeps the default sensor (20 000 e⁻ "
-        "well) below full well on the default scenes (≈ 100 cd/m², peaks 200 cd/m²)",
+        description="exposure (integration) time, seconds (≥ 1 ns); the default 5 ms keeps the default sensor (20 000 "
+        "e⁻ well) below full well on the default scenes (≈ 100 cd/m², peaks 200 cd/m²)",
     )
     shutter: ShutterSpec = Field(default_factory=ShutterSpec)
     sampling: SamplingSpec = Field(default_factory=SamplingSpec)
@@ -508,7 +523,9 @@ class ZonePlateSpec(Spec):
     """sin(k((x − c_x)² + (y − c_y)²)) centred on the sample grid; exactly one of k and relative_frequency."""
 
     k: float | None = Field(None, ge=0.0, le=1e16, description="chirp rate, rad/m² (with pitch_m)")
-    pitch_m: float = Field(5e-6, gt=0.0, le=1.0, description="sample spacing, metres (converts k to rad/sample²)")
+    pitch_m: float = Field(
+        5e-6, ge=MIN_LENGTH_M, le=1.0, description="sample spacing, metres (converts k to rad/sample²)"
+    )
     relative_frequency: float | None = Field(
         None,
         ge=0.0,

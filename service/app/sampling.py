@@ -8,13 +8,14 @@ is given in rad/m² with the sample spacing ``pitch_m`` (metres) and converted t
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from service.app.requests import AliasingRequest, PatternRequest
 from service.app.results import AliasingResult, FilterListResult, FilterResult, PatternResult
 from service.app.settings import get_settings
 from service.app.validation import validated
-from service.engine import analysis
+from service.engine import analysis, poisson
 from service.engine.errors import LimitError
 from service.engine.limits import Limits
 
@@ -30,6 +31,8 @@ def pattern(request, limits: Limits | None = None, output_format: str | None = N
     """
     limits = limits or get_settings()
     req = validated(PatternRequest, request)
+    if req.sampler == "poisson_disk":
+        _check_poisson_cost(req, limits)
     pat = analysis.sampling_pattern(
         req.sampler,
         req.seed,
@@ -48,6 +51,25 @@ def pattern(request, limits: Limits | None = None, output_format: str | None = N
             "set include_points false or use format=png",
         )
     return PatternResult(pat, spectrum, include_points=req.include_points)
+
+
+def _check_poisson_cost(req: PatternRequest, limits: Limits) -> None:
+    """Refuse (LimitError naming count, grid or radius) a Poisson-disk set whose estimated work
+    (:func:`service.engine.poisson.work_units`) exceeds ``limits.max_pattern_work``, before generating it."""
+    if req.radius is not None:
+        field, n = "radius", 4.0 * poisson.PACKING_FRACTION[req.method] / (math.pi * req.radius**2)
+    elif req.count is not None:
+        field, n = "count", float(req.count)
+    else:
+        assert req.grid is not None  # exactly one of count, grid and radius
+        field, n = "grid", float(req.grid[0]) * float(req.grid[1])
+    work = poisson.work_units(req.method, n)
+    if work > limits.max_pattern_work:
+        raise LimitError(
+            field,
+            f"a {req.method} Poisson-disk set of about {n:.0f} points costs about {work:.3g} work units, over the "
+            f"limit of {limits.max_pattern_work} (SENSORIUM_MAX_PATTERN_WORK); use method cells or fewer points",
+        )
 
 
 def filter_list() -> FilterListResult:

@@ -54,7 +54,6 @@ import io
 import math
 import os
 import re
-import tempfile
 import zipfile
 
 import colour
@@ -154,6 +153,13 @@ def _decode_exr(path: str, spec: ImageScene, field: str, limits: Limits) -> Deco
     # OpenEXR is an optional heavy dependency: imported only to decode an image scene
     import OpenEXR  # noqa: PLC0415
 
+    try:  # the header first: channels × pixels are bounded before anything is decoded (issue 16.2)
+        head = OpenEXR.File(path, header_only=True).header()
+        (x0, y0), (x1, y1) = head["dataWindow"]
+        n_channels = len(head.get("channels") or [])
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(field, f"not a readable OpenEXR file ({type(exc).__name__})") from None
+    _check_size((int(y1) - int(y0) + 1, int(x1) - int(x0) + 1, n_channels), field, limits)
     try:
         f = OpenEXR.File(path, separate_channels=True)
         header = f.header()
@@ -257,9 +263,9 @@ def decode_image(spec: ImageScene, limits: Limits) -> Decoded:
             if path:
                 dec = _decode_exr(path, spec, field, limits)
             else:
-                fd, tmp = tempfile.mkstemp(suffix=".exr")
+                tmp = assets.scratch_path(".exr")  # inside the service's directory (issue 16.4)
                 try:
-                    with os.fdopen(fd, "wb") as fh:
+                    with open(tmp, "wb") as fh:
                         fh.write(data)
                     dec = _decode_exr(tmp, spec, field, limits)
                 finally:

@@ -22,11 +22,14 @@ __all__ = [
     "asset_entry",
     "asset_list",
     "check_upload_size",
+    "clean_leftovers",
+    "commit_upload",
     "max_upload_bytes",
     "scene_entry",
     "scene_kinds",
     "scene_list",
     "store_asset",
+    "upload_part_path",
 ]
 
 
@@ -73,7 +76,8 @@ def scene_list() -> dict:
                 "asset_bytes": assets.max_asset_bytes(),
                 "scalar_fallback_rays": scalar_max_rays(),
             },
-            "renderer": {"variant": r.variant, "reason": r.reason, "version": r.version, "batch_rays": batch_rays()},
+            # no versions or library file names here (GET /v1/health reports versions when enabled)
+            "renderer": {"variant": r.variant, "reason": r.public_reason, "batch_rays": batch_rays()},
         },
     }
 
@@ -102,6 +106,25 @@ def store_asset(data: bytes, fmt: str | None) -> dict:
     """Check and store an uploaded file; its metadata, with the ``id`` scenes name it by."""
     get_settings()
     return assets.store(data, fmt).to_dict()
+
+
+def upload_part_path() -> str:
+    """A fresh part file in the service's asset directory to stream an upload into (:func:`commit_upload`)."""
+    get_settings()
+    return assets.part_path()
+
+
+def commit_upload(part: str, fmt: str | None) -> dict:
+    """Check and store the upload streamed into ``part`` (removed in every case); its metadata.  Blocking:
+    reads and checks the whole file (run it off the event loop)."""
+    get_settings()
+    return assets.store_file(part, fmt).to_dict()
+
+
+def clean_leftovers() -> list[str]:
+    """Remove what killed processes left in the asset directory (partial uploads, scratch files)."""
+    get_settings()
+    return assets.clean_leftovers()
 
 
 def asset_list() -> dict:

@@ -19,7 +19,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from service.engine.limits import Limits
 from service.scenes3d.config import Scene3DConfig, configure, is_configured
 
-__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "VERSION", "Settings", "get_settings"]
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "VERSION", "Settings", "get_settings", "health_report"]
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8000
@@ -52,6 +52,9 @@ class Settings(BaseSettings, Limits):
     max_asset_pixels: int = Field(2048 * 2048, ge=1, description="Most pixels (width × height) of an uploaded image.")
     max_asset_elements: int = Field(2_000_000, ge=1, description="Most vertices or faces of an uploaded mesh.")
     max_assets_total_bytes: int = Field(1 << 30, ge=1, description="Most bytes of all uploaded assets together.")
+    expose_versions: bool = Field(
+        False, description="GET /v1/health reports the service's and Mitsuba's versions (off: no versions anywhere)."
+    )
     mitsuba_variant: str = Field(
         "auto",
         pattern="^(auto|llvm_ad_spectral|scalar_spectral)$",
@@ -114,6 +117,19 @@ class Settings(BaseSettings, Limits):
             scalar_max_rays=self.mitsuba_scalar_max_rays,
             cache_scenes=self.mitsuba_cache,
         )
+
+
+def health_report() -> dict:
+    """GET /v1/health's body: ``{"status": "ok"}``, plus ``version`` and ``mitsuba_version`` when
+    ``expose_versions`` is set (read from the installed packages' metadata; Mitsuba is not imported)."""
+    out: dict = {"status": "ok"}
+    if get_settings().expose_versions:
+        try:
+            mitsuba = version("mitsuba")
+        except PackageNotFoundError:
+            mitsuba = None
+        out.update(version=VERSION, mitsuba_version=mitsuba)
+    return out
 
 
 @lru_cache(maxsize=1)

@@ -11,6 +11,7 @@ from pydantic import BaseModel, ValidationError
 from display_models.spec import DisplaySpec
 from service.app import requests as spec
 from service.engine.errors import InputError
+from service.engine.strict import STRICT_ERROR
 
 __all__ = ["field_error", "validated"]
 
@@ -53,6 +54,9 @@ def _field(loc) -> str:
 def field_error(err: dict) -> tuple[str, str]:
     """(field, message) of one pydantic error dict; a wrong or missing discriminator names ``<union>.kind``."""
     field = _field(err.get("loc", ()))
+    if err.get("type") == STRICT_ERROR:  # raised by the model, about one of its fields
+        field = ".".join(p for p in (field if field != "body" else "", err["ctx"]["field"]) if p)
+        return field, err["ctx"]["message"]
     if err.get("type") in ("union_tag_invalid", "union_tag_not_found"):
         field += ".kind"
     return field, err.get("msg", "invalid")

@@ -58,6 +58,12 @@ class Limits(BaseModel):
     max_pattern_points: int = Field(
         1 << 20, ge=1, description="Most points in one sampling pattern (POST /v1/sampling/patterns)."
     )
+    max_pattern_work: int = Field(
+        1 << 23,
+        ge=1,
+        description="Most work of one Poisson-disk pattern, in points of the 'cells' generator (about 1 µs each; "
+        "the other generators cost more per point: service.engine.poisson.COST_PER_POINT).",
+    )
     max_spectrum_terms: int = Field(
         1 << 28, ge=1, description="Most terms N·(2·f_max + 1)² of one pattern's periodogram (a non-uniform DFT)."
     )

@@ -101,6 +101,7 @@ __all__ = [
     "cells_compiled",
     "poisson_disk_points",
     "radius_for_count",
+    "work_units",
 ]
 
 METHODS = ("cells", "parallel", "bridson", "dart")
@@ -108,6 +109,20 @@ METHODS = ("cells", "parallel", "bridson", "dart")
 #: θ = N·π r²/4 (area fraction covered by disks of radius r/2) of each method, measured on
 #: periodic sets of 3·10⁴ (bridson, dart) and 10⁶ (parallel) points; benchmarks/bench_poisson.py prints them.
 PACKING_FRACTION = {"cells": 0.495, "parallel": 0.564, "bridson": 0.484, "dart": 0.537}
+
+#: Cost model of the generators: time of one set of N points in units of one point of "cells" (about 1 µs on
+#: one core), work(N) = COST_PER_POINT[method]·N·max(1, N/DART_KNEE)^(exponent − 1); measured by
+#: benchmarks/bench_poisson.py (10⁴–10⁶ points; dart 3·10³–3·10⁴: 0.30 / 1.48 / 10.2 s, time ∝ N^1.75,
+#: because its rejection rate grows as the set fills).
+COST_PER_POINT = {"cells": 1.0, "parallel": 6.0, "bridson": 4.0, "dart": 150.0}
+COST_EXPONENT = {"cells": 1.0, "parallel": 1.0, "bridson": 1.0, "dart": 1.75}
+DART_KNEE = 10_000
+
+
+def work_units(method: str, n: float) -> float:
+    """Estimated cost of a set of about ``n`` points by ``method``, in "cells"-point units (:data:`COST_PER_POINT`)."""
+    return COST_PER_POINT[method] * n * max(1.0, n / DART_KNEE) ** (COST_EXPONENT[method] - 1.0)
+
 
 #: Largest radius accepted (the grid needs several cells per side).
 MAX_RADIUS = 0.19

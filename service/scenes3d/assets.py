@@ -13,7 +13,14 @@ not by name), within ``max_asset_bytes`` (16 MiB), images within ``max_asset_pix
 pixels) and meshes within ``max_asset_elements`` (2 000 000 vertices or faces); the directory as a whole
 within ``max_assets_total_bytes`` (1 GiB) — fields of the configuration
 (:func:`service.scenes3d.config.current`), ``SENSORIUM_MAX_ASSET_BYTES`` etc. in the service's settings.
-Images are read with OpenEXR (https://openexr.com) and Pillow (https://python-pillow.org), headers only.
+Images are read with OpenEXR (https://openexr.com) and Pillow (https://python-pillow.org), headers only;
+an EXR's channels × width × height is bounded too (4 × ``max_asset_pixels``: what a renderer decodes is every
+channel, not only the pixels).
+
+Files being written are ``*.part`` files named by the writing process (``<pid>-<random>.part``) in the asset
+directory or its ``tmp/`` scratch directory, never in the system's temporary directory; only committed assets
+(``<sha256>.<ext>`` with their ``<sha256>.json``) count towards ``max_assets_total_bytes``, and
+:func:`clean_leftovers` (run when the service starts) removes the ``*.part`` files of processes that are gone.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ import json
 import math
 import os
 import re
-import tempfile
+import secrets
 import threading
 import zipfile
 from dataclasses import asdict, dataclass
@@ -40,12 +47,17 @@ __all__ = [
     "FORMATS",
     "AssetInfo",
     "asset_dir",
+    "clean_leftovers",
+    "committed_bytes",
     "info",
     "is_reference",
     "list_assets",
     "max_asset_bytes",
+    "part_path",
     "resolve",
+    "scratch_path",
     "store",
+    "store_file",
 ]
 
 FORMATS = {
@@ -73,6 +85,7 @@ EXTENSIONS = {
 ASSET_RE = re.compile(r"^asset:([0-9a-f]{64})$")
 BUILTIN_RE = re.compile(r"^builtin:([a-z0-9_]{1,64})$")
 _LOCK = threading.Lock()
+_PART_RE = re.compile(r"^(\d+)-[0-9a-f]{16}(\.[a-z]+)?\.part$")
 
 
 def max_asset_bytes() -> int:
@@ -85,6 +98,55 @@ def asset_dir() -> str:
     d = current().asset_dir or default_asset_dir()
     os.makedirs(d, mode=0o700, exist_ok=True)
     return os.path.realpath(d)
+
+
+def scratch_dir() -> str:
+    """``tmp/`` inside the asset directory: where the service's temporary files go (created, mode 0700)."""
+    d = os.path.join(asset_dir(), "tmp")
+    os.makedirs(d, mode=0o700, exist_ok=True)
+    return d
+
+
+def _part_name(suffix: str = "") -> str:
+    return f"{os.getpid()}-{secrets.token_hex(8)}{suffix}.part"
+
+
+def part_path() -> str:
+    """A fresh ``*.part`` path in the asset directory for an upload being received (see :func:`store_file`)."""
+    return os.path.join(asset_dir(), _part_name())
+
+
+def scratch_path(suffix: str = "") -> str:
+    """A fresh ``*.part`` path in :func:`scratch_dir` for a temporary file (the caller removes it)."""
+    return os.path.join(scratch_dir(), _part_name(suffix))
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return False  # at start-up this process has no upload in flight
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_leftovers() -> list[str]:
+    """Remove the ``*.part`` files that a process which is gone (killed during an upload or a decode) left in
+    the asset directory and its scratch directory; returns the names removed."""
+    removed = []
+    for d in (asset_dir(), scratch_dir()):
+        for e in os.scandir(d):
+            m = _PART_RE.match(e.name)
+            if (m and not _alive(int(m.group(1)))) or (not m and e.name.endswith(".part")):
+                try:
+                    os.unlink(e.path)
+                    removed.append(e.name)
+                except FileNotFoundError:
+                    pass
+    return removed
 
 
 @dataclass
@@ -143,6 +205,13 @@ def _check_image(data: bytes, fmt: str, path: str) -> dict:
         box = header.get("dataWindow")
         (x0, y0), (x1, y1) = (np.asarray(box[0]).tolist(), np.asarray(box[1]).tolist())
         w, h = int(x1 - x0 + 1), int(y1 - y0 + 1)
+        n_channels = len(header.get("channels") or [])
+        if w >= 1 and h >= 1 and n_channels * w * h > 4 * limit:
+            raise LimitError(
+                "body",
+                f"{n_channels} channels × {w} × {h} pixels exceed the asset limit of 4 × {limit} channel values "
+                "(an image's decoded size counts every channel)",
+            )
     else:
         # Pillow is an optional heavy dependency: imported only to read an uploaded image
         from PIL import Image  # noqa: PLC0415
@@ -150,6 +219,8 @@ def _check_image(data: bytes, fmt: str, path: str) -> dict:
         try:
             with Image.open(io.BytesIO(data)) as im:  # reads the header only
                 w, h = im.size
+        except Image.DecompressionBombError:
+            raise LimitError("body", f"the image's pixels exceed the asset limit of {limit} pixels") from None
         except Exception as exc:  # noqa: BLE001
             raise InputError("body", f"not a readable {fmt} image ({type(exc).__name__})") from None
     if w < 1 or h < 1:
@@ -246,21 +317,56 @@ def _check_spectrum(data: bytes) -> dict:
     return {"samples": len(wl), "wavelength_range_nm": [wl[0], wl[-1]]}
 
 
-def _dir_bytes(d: str) -> int:
-    return sum(e.stat().st_size for e in os.scandir(d) if e.is_file())
+_COMMITTED_RE = re.compile(r"^([0-9a-f]{64})(\.[a-z]+)$")
+
+
+def committed_bytes(d: str | None = None) -> int:
+    """Bytes of the committed assets in the asset directory (``<sha256>.<ext>`` beside its ``.json``; partial
+    uploads and metadata do not count)."""
+    d = d or asset_dir()
+    names = {e.name: e for e in os.scandir(d) if e.is_file()}
+    total = 0
+    for name, e in names.items():
+        m = _COMMITTED_RE.match(name)
+        if m and m.group(2) != ".json" and m.group(1) + ".json" in names:
+            total += e.stat().st_size
+    return total
 
 
 def store(data: bytes, fmt: str | None = None) -> AssetInfo:
-    """Check and keep an uploaded asset; returns its info (id ``asset:<sha256 of the bytes>``).
+    """Check and keep an uploaded asset given as bytes (:func:`store_file` of a part file holding them)."""
+    limit = max_asset_bytes()
+    if len(data) > limit:
+        raise LimitError("body", f"{len(data)} bytes exceed the asset limit of {limit} bytes")
+    part = part_path()
+    with open(part, "wb") as fh:
+        fh.write(data)
+    return store_file(part, fmt)
+
+
+def store_file(part: str, fmt: str | None = None) -> AssetInfo:
+    """Check and keep the upload in the part file ``part`` (from :func:`part_path`; removed in every case);
+    returns its info (id ``asset:<sha256 of the bytes>``).  Blocking: the HTTP layer runs it off the event loop.
 
     ``fmt`` (png, jpeg, exr, tiff, npy, npz, obj, ply, spd) is required for the text formats and must agree with the
     content for the binary ones.  Raises InputError (422) / LimitError (413) naming ``body`` or ``format``.
     """
+    try:
+        return _store_file(part, fmt)
+    finally:
+        if os.path.exists(part):
+            os.unlink(part)
+
+
+def _store_file(tmp: str, fmt: str | None) -> AssetInfo:
     limit = max_asset_bytes()
-    if len(data) > limit:
-        raise LimitError("body", f"{len(data)} bytes exceed the asset limit of {limit} bytes")
-    if not data:
+    size = os.path.getsize(tmp)
+    if size > limit:
+        raise LimitError("body", f"{size} bytes exceed the asset limit of {limit} bytes")
+    if not size:
         raise InputError("body", "the asset is empty")
+    with open(tmp, "rb") as fh:
+        data = fh.read()
     sniffed = _sniff(data)
     if fmt is None:
         if sniffed is None:
@@ -275,29 +381,25 @@ def store(data: bytes, fmt: str | None = None) -> AssetInfo:
     sha = hashlib.sha256(data).hexdigest()
     d = asset_dir()
     path = os.path.join(d, sha + EXTENSIONS[fmt])
-    with _LOCK:
+    if FORMATS[fmt] == "image":
+        details = _check_image(data, fmt, tmp)
+    elif FORMATS[fmt] == "mesh":
+        details = _check_mesh(data, fmt)
+    elif FORMATS[fmt] == "array":
+        details = _check_array(data, fmt)
+    else:
+        details = _check_spectrum(data)
+    info = AssetInfo(id="asset:" + sha, format=fmt, category=FORMATS[fmt], bytes=len(data), details=details)
+    meta = os.path.join(d, sha + ".json")
+    with _LOCK:  # the quota check and the commit together
         total_limit = current().max_assets_total_bytes
-        if not os.path.exists(path) and _dir_bytes(d) + len(data) > total_limit:
-            raise LimitError("body", f"the asset store is full ({total_limit} bytes)")
-        fd, tmp = tempfile.mkstemp(dir=d, suffix=EXTENSIONS[fmt] + ".part")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            if FORMATS[fmt] == "image":
-                details = _check_image(data, fmt, tmp)
-            elif FORMATS[fmt] == "mesh":
-                details = _check_mesh(data, fmt)
-            elif FORMATS[fmt] == "array":
-                details = _check_array(data, fmt)
-            else:
-                details = _check_spectrum(data)
-            info = AssetInfo(id="asset:" + sha, format=fmt, category=FORMATS[fmt], bytes=len(data), details=details)
-            os.replace(tmp, path)
-            with open(os.path.join(d, sha + ".json"), "w") as fh:
-                json.dump(info.to_dict(), fh)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        if not (os.path.exists(path) and os.path.exists(meta)) and committed_bytes(d) + len(data) > total_limit:
+            raise LimitError("body", f"the asset store is full ({total_limit} bytes of committed assets)")
+        os.replace(tmp, path)
+        meta_part = os.path.join(d, _part_name(".json"))
+        with open(meta_part, "w") as fh:
+            json.dump(info.to_dict(), fh)
+        os.replace(meta_part, meta)  # the asset counts (and is listed) once its metadata exists
     return info
 
 
@@ -371,10 +473,13 @@ def resolve(ref: str, field: str, formats: tuple | None = None) -> str:
         path = os.path.join(d, m.group(1) + EXTENSIONS[fmt])
         with _LOCK:
             if not os.path.exists(path):
-                fd, tmp = tempfile.mkstemp(dir=d, suffix=EXTENSIONS[fmt])
-                os.close(fd)
-                make(tmp)
-                os.replace(tmp, path)
+                tmp = scratch_path(EXTENSIONS[fmt])
+                try:
+                    make(tmp)
+                    os.replace(tmp, path)
+                finally:
+                    if os.path.exists(tmp):
+                        os.unlink(tmp)
         return path
     raise InputError(
         field,

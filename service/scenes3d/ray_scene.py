@@ -210,9 +210,8 @@ class RayScene:
         c = self.loaded.checked
         return {
             "engine": "mitsuba",
-            "version": r.version,
             "variant": r.variant,
-            "variant_reason": r.reason,
+            "variant_reason": r.public_reason,
             "scene": self.source,
             "scene_hash": self.loaded.key,
             "cache": "hit" if self.cache_hit else "miss",

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import glob
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -69,6 +70,11 @@ class Renderer:
     reason: str
     llvm_path: str | None
     version: str
+
+    @property
+    def public_reason(self) -> str:
+        """:attr:`reason` without library file names or paths (what responses may say)."""
+        return re.sub(r"\S*lib[A-Za-z0-9_+-]*\.so[0-9.]*\S*", "libLLVM", self.reason)
 
 
 _RENDERER: Renderer | None = None
