@@ -67,7 +67,11 @@ class Spec(BaseModel):
     service.app.requests."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    _strict = model_validator(mode="before")(classmethod(strict_scalars))  # bool ≠ int ≠ float
+
+    @model_validator(mode="before")
+    @classmethod
+    def _strict(cls, data: Any) -> Any:  # bool ≠ int ≠ float (service.engine.strict)
+        return strict_scalars(cls, data)
 
 
 class ImageSpec(Spec):

@@ -58,7 +58,11 @@ class Spec(BaseModel):
     this module can be imported before service.app.requests, which imports it."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    _strict = model_validator(mode="before")(classmethod(strict_scalars))  # bool ≠ int ≠ float
+
+    @model_validator(mode="before")
+    @classmethod
+    def _strict(cls, data: Any) -> Any:  # bool ≠ int ≠ float (service.engine.strict)
+        return strict_scalars(cls, data)
 
 
 ClassName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_+\-]{1,32}$")]

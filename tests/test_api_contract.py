@@ -55,7 +55,8 @@ def test_health(client):
     r = client.get("/v1/health")
     assert r.status_code == 200
     body = r.json()
-    assert body == {"status": "ok"}  # versions only with SENSORIUM_EXPOSE_VERSIONS (issue 16.9)
+    assert body["status"] == "ok"
+    assert "version" not in body and "mitsuba_version" not in body  # only with SENSORIUM_EXPOSE_VERSIONS (16.9)
 
 
 def test_openapi_lists_simulation_routes(client):

@@ -9,7 +9,7 @@ are refused (a misspelt parameter is an error, not a silent default).
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_serializer, model_validator
 
@@ -62,7 +62,11 @@ __all__ = [
 
 class Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    _strict = model_validator(mode="before")(classmethod(strict_scalars))  # bool ≠ int ≠ float
+
+    @model_validator(mode="before")
+    @classmethod
+    def _strict(cls, data: Any) -> Any:  # bool ≠ int ≠ float (service.engine.strict)
+        return strict_scalars(cls, data)
 
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -247,7 +251,9 @@ class MitsubaScene(Spec):
         '{"matrix": [[4 × 4]]}]} applied in order, metres',
     )
     xml: str | None = Field(
-        None, max_length=4 * 1024 * 1024, description="Mitsuba 3 XML scene text (no DOCTYPE, entities or <include>)"
+        None,
+        description="Mitsuba 3 XML scene text (no DOCTYPE, entities or <include>); at most 4 MiB of UTF-8 "
+        "(413 beyond, GET /v1/scenes lists the limits)",
     )
     max_depth: int | None = Field(
         None, ge=1, le=64, description="longest light path (Mitsuba max_depth; default: the scene's, else 8)"

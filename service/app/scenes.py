@@ -72,6 +72,7 @@ def scene_list() -> dict:
                 "list_length": limits.MAX_LIST,
                 "string_length": limits.MAX_STRING,
                 "xml_bytes": limits.MAX_XML_BYTES,
+                "xml_expanded_chars": limits.MAX_EXPANDED_CHARS,
                 "max_depth": limits.MAX_PATH_DEPTH,
                 "asset_bytes": assets.max_asset_bytes(),
                 "scalar_fallback_rays": scalar_max_rays(),

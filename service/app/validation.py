@@ -23,7 +23,12 @@ def _union_tags() -> dict[str, set[str]]:
     """Tags of the discriminated unions in the request specs, by the field holding the union (pydantic puts
     the tag into locations right after that field: ``scene.<kind>.…``, ``display.<kind>.…``)."""
     tags: dict[str, set[str]] = {}
-    for field, union in (("scene", spec.SceneSpec), ("display", DisplaySpec), ("sensor", spec.SensorSpec)):
+    for field, union in (
+        ("scene", spec.SceneSpec),
+        ("display", DisplaySpec),
+        ("sensor", spec.SensorSpec),
+        ("optics", spec.OpticsSpec),
+    ):
         for model in typing.get_args(typing.get_args(union)[0]):
             model = typing.get_args(model)[0] if typing.get_args(model) else model  # Annotated[Model, Tag]
             tags.setdefault(field, set()).update(typing.get_args(model.model_fields["kind"].annotation))

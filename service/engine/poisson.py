@@ -121,7 +121,7 @@ DART_KNEE = 10_000
 
 def work_units(method: str, n: float) -> float:
     """Estimated cost of a set of about ``n`` points by ``method``, in "cells"-point units (:data:`COST_PER_POINT`)."""
-    return COST_PER_POINT[method] * n * max(1.0, n / DART_KNEE) ** (COST_EXPONENT[method] - 1.0)
+    return float(COST_PER_POINT[method] * n * max(1.0, n / DART_KNEE) ** (COST_EXPONENT[method] - 1.0))
 
 
 #: Largest radius accepted (the grid needs several cells per side).

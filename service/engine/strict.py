@@ -46,7 +46,7 @@ def _is_int(v: Any) -> bool:
 
 
 def _is_real(v: Any) -> bool:
-    return isinstance(v, numbers.Real) and not _is_bool(v) and not (v and abs(v) < TINY)
+    return isinstance(v, numbers.Real) and not _is_bool(v) and not (v and abs(float(v)) < TINY)
 
 
 def accepts(tp: Any, v: Any, depth: int = 0) -> bool:
@@ -59,6 +59,8 @@ def accepts(tp: Any, v: Any, depth: int = 0) -> bool:
         return accepts(typing.get_args(tp)[0], v, depth + 1)
     if origin in _UNION_TYPES:
         return any(accepts(a, v, depth + 1) for a in typing.get_args(tp))
+    if tp is type(None):
+        return v is None
     if tp is bool:
         return _is_bool(v)
     if tp is int:

@@ -12,6 +12,7 @@ from __future__ import annotations
 __all__ = [
     "MAX_ABS",
     "MAX_DEPTH",
+    "MAX_EXPANDED_CHARS",
     "MAX_LIST",
     "MAX_NODES",
     "MAX_PATH_DEPTH",
@@ -30,6 +31,9 @@ MAX_LIST = 65536
 MAX_STRING = 1024
 #: bytes of one XML document (UTF-8)
 MAX_XML_BYTES = 4 * 1024 * 1024
+#: characters of all attribute values of one XML document after ``$name`` parameters are replaced by their
+#: ``<default>`` values (checked before expanding)
+MAX_EXPANDED_CHARS = MAX_XML_BYTES
 #: largest integrator ``max_depth`` (path length, in scattering events; unbounded paths are refused)
 MAX_PATH_DEPTH = 64
 #: magnitude of any number

@@ -21,7 +21,7 @@ from xml.parsers import expat
 import numpy as np
 
 from service.engine.errors import InputError, LimitError
-from service.scenes3d.limits import MAX_DEPTH, MAX_NODES, MAX_XML_BYTES
+from service.scenes3d.limits import MAX_DEPTH, MAX_EXPANDED_CHARS, MAX_NODES, MAX_XML_BYTES
 
 __all__ = ["OBJECT_TAGS", "xml_to_dict"]
 
@@ -106,6 +106,9 @@ def _parse_xml(text: str, field: str) -> _XNode:
     return root[0]
 
 
+_PARAM_RE = re.compile(r"\$([A-Za-z_][A-Za-z0-9_]*)")
+
+
 def _floats(text: str, n: int | None, where: str) -> list[float]:
     try:
         vals = [float(v) for v in re.split(r"[,\s]+", text.strip()) if v]
@@ -126,14 +129,23 @@ def xml_to_dict(text: str, field: str = "scene.xml") -> dict:
     """
     root = _parse_xml(text, field)
     defaults: dict[str, str] = {}
+    expanded = [0]  # characters that substituting parameters has produced so far, in the whole document
 
     def sub(v: str, where: str) -> str:
-        def rep(m):
-            if m.group(1) not in defaults:
-                raise InputError(where, f"undefined parameter ${m.group(1)} (declare it with <default>)")
-            return defaults[m.group(1)]
-
-        return re.sub(r"\$([A-Za-z_][A-Za-z0-9_]*)", rep, v)
+        if "$" not in v:
+            return v
+        names = _PARAM_RE.findall(v)
+        for n in names:
+            if n not in defaults:
+                raise InputError(where, f"undefined parameter ${n} (declare it with <default>)")
+        # the expanded size is counted before anything is expanded (a large default named many times)
+        expanded[0] += len(v) + sum(len(defaults[n]) for n in names)
+        if expanded[0] > MAX_EXPANDED_CHARS:
+            raise LimitError(
+                where,
+                f"expanding <default> parameters would give more than {MAX_EXPANDED_CHARS} characters of attributes",
+            )
+        return _PARAM_RE.sub(lambda m: defaults[m.group(1)], v)
 
     def attr(node, name, where, default=None):
         v = node.attrs.get(name)
