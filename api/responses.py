@@ -49,6 +49,10 @@ def error_responses(
     out[413] = {"model": ErrorResponse, "description": too_large}
     out[422] = {"model": ErrorResponse, "description": "invalid request; `field` names what is wrong"}
     out[500] = {"model": ErrorResponse, "description": "internal error (logged; no traceback)"}
+    out[503] = {
+        "model": ErrorResponse,
+        "description": "busy: no simulation slot freed in time, or the service is stopping (Retry-After says when)",
+    }
     return out
 
 

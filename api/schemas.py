@@ -126,8 +126,10 @@ class FieldError(BaseModel):
 class ErrorResponse(BaseModel):
     """Every error's body (4xx and 5xx)."""
 
-    error: Literal["invalid_request", "too_large", "http_error", "internal_error"] = Field(
-        description="invalid_request (400, 422), too_large (413), http_error (404, 405) or internal_error (500)"
+    error: str = Field(
+        description="invalid_request (400, 422), too_large (413), http_error (404, 405), not_found (404: no such "
+        "job), not_ready (409), result_gone (410), service_busy or stopped (503, with Retry-After) or "
+        "internal_error (500)"
     )
     detail: list[FieldError] = Field(min_length=1, description="what is wrong, one item per field (at most 20)")
     omitted: int | None = Field(None, ge=1, description="items left out of detail (only present when some were)")

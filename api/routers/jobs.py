@@ -23,7 +23,10 @@ router = APIRouter(prefix="/v1", tags=["jobs"])
 _TERMINAL = ("succeeded", "failed", "cancelled")
 _ERRORS = {
     **error_responses(not_found="no such job"),
-    503: {"description": "the job queue is full or the service is stopping (Retry-After says when to retry)"},
+    503: {
+        **error_responses()[503],
+        "description": "the job queue is full or the service is stopping (Retry-After says when to retry)",
+    },
 }
 
 
