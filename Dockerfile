@@ -1,5 +1,7 @@
-# Sensorium service image: slim Python on Debian bookworm, non-root, health-checked.
+# Sensorium service image: slim Python on Debian bookworm, non-root, health-checked. One image, three roles
+# (docs/deployment.md): the HTTP API (default), a Dask scheduler, a Dask worker.
 # Build: docker build -t sensorium .    Run: docker run -p 8000:8000 sensorium
+#        docker run sensorium scheduler  |  docker run sensorium worker tcp://scheduler:8786
 FROM python:3.11-slim-bookworm
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -7,7 +9,11 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1
 
-RUN useradd --create-home --uid 10001 sensorium
+# the non-root user, and the data directory (job database and results; a volume in docker-compose.yml)
+RUN useradd --create-home --uid 10001 sensorium \
+ && mkdir -p /data \
+ && chown sensorium:sensorium /data \
+ && chmod 0700 /data
 WORKDIR /app
 
 # LLVM 19 for Mitsuba's llvm_ad_spectral variant (3-D scenes; without it the service falls back to
@@ -26,6 +32,10 @@ print('\n'.join(p['build-system']['requires'] + p['project']['dependencies']))" 
  && pip install -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
 
+# The entrypoint (the roles) and the HEALTHCHECK command
+COPY docker/entrypoint.sh /usr/local/bin/sensorium-entrypoint
+COPY docker/healthcheck.py /usr/local/bin/sensorium-healthcheck
+
 # The package itself (no dependency resolution, no download: everything it needs is installed above)
 COPY README.md LICENSE ./
 COPY service ./service
@@ -36,8 +46,12 @@ RUN pip install --no-deps --no-build-isolation . \
  && rm -rf build ./*.egg-info
 
 USER sensorium
-ENV SENSORIUM_ASSET_DIR=/home/sensorium/assets
-EXPOSE 8000
-HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \
-    CMD ["python", "-c", "import sys, urllib.request; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8000/v1/health', timeout=4).status == 200 else 1)"]
-CMD ["python", "-m", "service", "serve", "--host", "0.0.0.0", "--port", "8000"]
+ENV SENSORIUM_HOST=0.0.0.0 \
+    SENSORIUM_PORT=8000 \
+    SENSORIUM_DATA_DIR=/data \
+    SENSORIUM_ASSET_DIR=/home/sensorium/assets
+EXPOSE 8000 8786 8787
+VOLUME ["/data"]
+HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 CMD ["sensorium-healthcheck"]
+ENTRYPOINT ["sensorium-entrypoint"]
+CMD ["api"]
