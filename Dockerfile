@@ -32,17 +32,13 @@ print('\n'.join(p['build-system']['requires'] + p['project']['dependencies']))" 
  && pip install -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
 
-# The entrypoint (the roles) and the HEALTHCHECK command
-COPY docker/entrypoint.sh /usr/local/bin/sensorium-entrypoint
-COPY docker/healthcheck.py /usr/local/bin/sensorium-healthcheck
-
-# The package itself (no dependency resolution, no download: everything it needs is installed above)
-COPY README.md LICENSE ./
-COPY service ./service
-COPY sensor_models ./sensor_models
-COPY display_models ./display_models
-COPY api ./api
+# The package, the entrypoint (the roles) and the HEALTHCHECK command, in one layer: .dockerignore admits only
+# README.md, LICENSE, pyproject.toml, the four packages and docker/.  Installed without dependency resolution
+# and without download: everything it needs is installed above.
+COPY . ./
 RUN pip install --no-deps --no-build-isolation . \
+ && install -m 0755 docker/entrypoint.sh /usr/local/bin/sensorium-entrypoint \
+ && install -m 0755 docker/healthcheck.py /usr/local/bin/sensorium-healthcheck \
  && rm -rf build ./*.egg-info
 
 USER sensorium

@@ -28,6 +28,16 @@ option() {
 # the port of an address such as :8787, 0.0.0.0:8787 or 8787
 port_of() { printf '%s' "${1##*:}"; }
 
+# whether option $1 (--opt V or --opt=V) is among the remaining arguments
+has() {
+    name=$1
+    shift
+    for a in "$@"; do
+        case "$a" in "$name" | "$name"=*) return 0 ;; esac
+    done
+    return 1
+}
+
 note() { printf '%s %s\n' "$1" "$2" >"$role_file" 2>/dev/null || true; }
 
 role=${1:-api}
@@ -43,7 +53,9 @@ case "$role" in
         port=$(option --port 8786 "$@")
         http=$(option --dashboard-address :8787 "$@")
         note scheduler "http://127.0.0.1:$(port_of "$http")/health"
-        exec dask scheduler --port "$port" --dashboard-address "$http" "$@"
+        has --port "$@" || set -- --port "$port" "$@"
+        has --dashboard-address "$@" || set -- --dashboard-address "$http" "$@"
+        exec dask scheduler "$@"
         ;;
     worker)
         address=${SENSORIUM_DASK_SCHEDULER:-}
@@ -56,7 +68,8 @@ case "$role" in
         fi
         http=$(option --dashboard-address :8788 "$@")
         note worker "http://127.0.0.1:$(port_of "$http")/health"
-        exec dask worker "$address" --dashboard-address "$http" "$@"
+        has --dashboard-address "$@" || set -- --dashboard-address "$http" "$@"
+        exec dask worker "$address" "$@"
         ;;
     *)
         exec "$role" "$@"

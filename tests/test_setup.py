@@ -47,6 +47,20 @@ def _dockerfile():
     return lines
 
 
+def _dockerignore():
+    lines = (ROOT / ".dockerignore").read_text().splitlines()
+    return [line.strip() for line in lines if line.strip() and not line.startswith("#")]
+
+
+def _image_scripts(ins):
+    """{path in the image: path in the checkout} of the scripts the Dockerfile installs from docker/."""
+    found = {}
+    for run in ins["RUN"]:
+        for m in re.finditer(r"install -m 0?755 (docker/\S+) (/\S+)", run):
+            found[m.group(2)] = m.group(1)
+    return found
+
+
 def test_dockerfile_matches_pyproject_and_service():
     lines = _dockerfile()
     ins = {}
@@ -58,12 +72,14 @@ def test_dockerfile_matches_pyproject_and_service():
     assert ins["FROM"][0].startswith("python:3.11") and "bookworm" in ins["FROM"][0]
     assert pyproject["project"]["requires-python"] == ">=3.11"
     assert any("libllvm19" in r and "libatomic1" in r for r in ins["RUN"]), "Dr.Jit needs libLLVM 19 and libatomic"
-    # every package pyproject installs is copied, and exists
-    copied = {shlex.split(c)[0] for c in ins["COPY"]}
-    for pattern in pyproject["tool"]["setuptools"]["packages"]["find"]["include"]:
-        pkg = pattern.rstrip("*")
-        assert pkg in copied, f"Dockerfile does not COPY {pkg}"
-        assert (ROOT / pkg / "__init__.py").exists()
+    # the source is copied in one layer (COPY . ./, what .dockerignore admits): every package pyproject
+    # installs, pyproject's readme, the licence file and the image's scripts are admitted, and exist
+    assert ins["COPY"][1:] == [". ./"], "after pyproject.toml, the build context is copied in one layer"
+    patterns = _dockerignore()
+    packages = [p.rstrip("*") for p in pyproject["tool"]["setuptools"]["packages"]["find"]["include"]]
+    for path in [f"{pkg}/__init__.py" for pkg in packages] + ["README.md", "LICENSE", *_image_scripts(ins).values()]:
+        assert (ROOT / path).exists(), path
+        assert not _ignored(path, patterns), f".dockerignore keeps {path} out of the image"
     # dependencies in their own layer: pyproject.toml is copied alone and installed from before any source
     assert shlex.split(ins["COPY"][0])[:-1] == ["pyproject.toml"]
     order = [(line.partition(" ")[0].upper(), line.partition(" ")[2]) for line in lines]
@@ -72,16 +88,22 @@ def test_dockerfile_matches_pyproject_and_service():
     assert deps and deps[0] < first_source, "dependencies must be installed before the source is copied"
     install = [rest for w, rest in order[first_source:] if w == "RUN" and re.search(r"pip install\b.*\s\.(\s|$)", rest)]
     assert install and "--no-deps" in install[0], "the package itself is installed last, without dependencies"
-    for name in ("README.md", "LICENSE"):  # pyproject's readme and the licence file go into the metadata
-        assert any(name in shlex.split(c)[:-1] for c in ins["COPY"]), f"Dockerfile does not COPY {name}"
     # non-root user
     assert ins["USER"][-1] not in ("root", "0")
-    # the exposed port is the one the CMD serves and the health check probes
-    port = int(ins["EXPOSE"][0])
-    cmd = " ".join(ins["CMD"])
-    assert "service" in cmd and "serve" in cmd and f'"{port}"' in cmd
-    assert f"127.0.0.1:{port}/v1/health" in ins["HEALTHCHECK"][0]
+    # the exposed port is the one the default role (api) serves and the health check probes: the entrypoint's
+    # api role serves on SENSORIUM_PORT, which the image sets; the HEALTHCHECK script probes /v1/health there
+    port = int(ins["EXPOSE"][0].split()[0])
+    env = dict(kv.split("=", 1) for e in ins["ENV"] for kv in shlex.split(e) if "=" in kv)
+    assert env["SENSORIUM_PORT"] == str(port) and env["SENSORIUM_HOST"] == "0.0.0.0"
     assert port == DEFAULT_PORT and DEFAULT_HOST == "127.0.0.1"
+    assert ins["ENTRYPOINT"] == ['["sensorium-entrypoint"]'] and ins["CMD"] == ['["api"]']
+    assert ins["HEALTHCHECK"][0].endswith('CMD ["sensorium-healthcheck"]')
+    scripts = {dest: ROOT / src for dest, src in _image_scripts(ins).items()}
+    entrypoint = scripts["/usr/local/bin/sensorium-entrypoint"].read_text()
+    assert 'exec python -m service serve "$@"' in entrypoint and "${SENSORIUM_PORT:-8000}" in entrypoint
+    assert "/v1/health" in entrypoint and "'8000'" in scripts["/usr/local/bin/sensorium-healthcheck"].read_text()
+    # the data directory (job database, results) is the settings' data_dir, a volume owned by the user
+    assert env["SENSORIUM_DATA_DIR"] == "/data" and ins["VOLUME"] == ['["/data"]']
     assert (ROOT / "service" / "__main__.py").exists()
 
 
@@ -114,13 +136,9 @@ def _ignored(path, patterns):
 
 
 def test_dockerignore_keeps_what_the_image_copies_and_nothing_else():
-    patterns = [
-        line.strip()
-        for line in (ROOT / ".dockerignore").read_text().splitlines()
-        if line.strip() and not line.startswith("#")
-    ]
+    patterns = _dockerignore()
     copied = [src for c in (r for r in _dockerfile() if r.upper().startswith("COPY ")) for src in shlex.split(c)[1:-1]]
-    for src in copied:
+    for src in (c for c in copied if c != "."):  # "." is the whole context: what .dockerignore admits
         assert (ROOT / src).exists(), src
         assert not _ignored(src, patterns), f".dockerignore excludes {src}, which the Dockerfile copies"
     assert not _ignored("service/engine/imaging.py", patterns)
@@ -132,6 +150,10 @@ def test_dockerignore_keeps_what_the_image_copies_and_nothing_else():
         ".pytest_cache/v",
         "benchmarks/out/x",
         "tests/test_setup.py",
+        "tests/docker/check_image.py",
+        "docs/deployment.md",
+        "docker-compose.yml",
+        "Dockerfile",
     ):
         assert _ignored(path, patterns), f".dockerignore lets {path} into the build context"
 

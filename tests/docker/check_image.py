@@ -212,13 +212,19 @@ def build(tag: str, rev: str | None, layers: bool) -> None:
         args = ["bud", "--format", "docker", "--isolation", "chroot", "--network", "host", "--pull=never", "-t", tag]
         if layers:
             args.append("--layers")
-        r = buildah(*args, str(src), check_rc=False)
-        print(r.stdout[-6000:], r.stderr[-4000:], sep="\n", flush=True)
-        if r.returncode != 0:
-            raise CheckFailed(f"buildah bud failed ({r.returncode})")
-        for line in (r.stdout + r.stderr).splitlines():
-            if "warning" in line.lower() and ("healthcheck" in line.lower() or "not supported" in line.lower()):
-                raise CheckFailed(f"build warning that drops part of the Dockerfile: {line}")
+        cmd = ["buildah", "--storage-driver", "vfs", *args, str(src)]
+        log("+ " + " ".join(cmd))
+        p = subprocess.Popen(cmd, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        dropped = []
+        for line in p.stdout:  # streamed: the build's progress is the log of this step
+            print(line, end="", flush=True)
+            low = line.lower()
+            if "warn" in low and ("healthcheck" in low or "not supported" in low or "ignored" in low):
+                dropped.append(line.strip())
+        if p.wait() != 0:
+            raise CheckFailed(f"buildah bud failed ({p.returncode})")
+        if dropped:
+            raise CheckFailed(f"the build dropped part of the Dockerfile: {dropped}")
     finally:
         shutil.rmtree(src, ignore_errors=True)
 
@@ -298,7 +304,7 @@ def session_uids(p: subprocess.Popen, needle: str) -> list[int]:
             if os.getsid(int(d.name)) != sid:
                 continue
             cmdline = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            if needle in cmdline:
+            if needle in cmdline and not cmdline.startswith("buildah"):  # not buildah run / its chroot helpers
                 status = (d / "status").read_text()
                 uids.append(int(next(x for x in status.splitlines() if x.startswith("Uid:")).split()[1]))
         except (OSError, ProcessLookupError):
