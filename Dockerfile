@@ -24,6 +24,18 @@ RUN apt-get update \
  && ln -s "$(ls /usr/lib/*/libLLVM.so.19* | head -n 1)" /usr/local/lib/libLLVM-19-drjit.so
 ENV DRJIT_LIBLLVM_PATH=/usr/local/lib/libLLVM-19-drjit.so
 
+# The service's configuration (before the dependencies: a build after a source change repeats only the last
+# three steps).  The roles and the health check: docker/entrypoint.sh, docker/healthcheck.py.
+ENV SENSORIUM_HOST=0.0.0.0 \
+    SENSORIUM_PORT=8000 \
+    SENSORIUM_DATA_DIR=/data \
+    SENSORIUM_ASSET_DIR=/home/sensorium/assets
+EXPOSE 8000 8786 8787
+VOLUME ["/data"]
+HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 CMD ["sensorium-healthcheck"]
+ENTRYPOINT ["sensorium-entrypoint"]
+CMD ["api"]
+
 # Dependencies in their own layer, from pyproject.toml alone: editing the source does not reinstall them.
 # The requirements ([build-system] requires and [project] dependencies) are read from pyproject.toml.
 COPY pyproject.toml ./
@@ -42,12 +54,3 @@ RUN pip install --no-deps --no-build-isolation . \
  && rm -rf build ./*.egg-info
 
 USER sensorium
-ENV SENSORIUM_HOST=0.0.0.0 \
-    SENSORIUM_PORT=8000 \
-    SENSORIUM_DATA_DIR=/data \
-    SENSORIUM_ASSET_DIR=/home/sensorium/assets
-EXPOSE 8000 8786 8787
-VOLUME ["/data"]
-HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 CMD ["sensorium-healthcheck"]
-ENTRYPOINT ["sensorium-entrypoint"]
-CMD ["api"]

@@ -76,8 +76,48 @@ def step(name: str):
         log(f"--- {name}: {TIMES[name]} s")
 
 
+# the container storage: overlay in its own root where the kernel mounts overlay file systems (layers are cheap),
+# else vfs in the default root (each layer a full copy: slow, large); chosen by choose_storage()
+STORAGE: list[str] = ["--storage-driver", "vfs"]
+OVERLAY_ROOT = ("/var/lib/containers/storage-overlay", "/run/containers/storage-overlay")
+
+
+def overlay_mounts() -> bool:
+    """Whether this machine mounts an overlay file system (a probe in a temporary folder)."""
+    if os.geteuid() != 0:
+        return False
+    d = Path(tempfile.mkdtemp(prefix="sensorium-overlay-probe-", dir="/var/tmp"))
+    try:
+        for sub in ("l", "u", "w", "m"):
+            (d / sub).mkdir()
+        (d / "l/f").write_text("x")
+        opts = f"lowerdir={d}/l,upperdir={d}/u,workdir={d}/w"
+        r = subprocess.run(["mount", "-t", "overlay", "overlay", "-o", opts, str(d / "m")], capture_output=True)
+        if r.returncode != 0:
+            return False
+        ok = (d / "m/f").read_text() == "x"
+        subprocess.run(["umount", str(d / "m")], capture_output=True)
+        return ok
+    except OSError:
+        return False
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def choose_storage(driver: str) -> str:
+    global STORAGE
+    if driver == "auto":
+        driver = "overlay" if overlay_mounts() else "vfs"
+    if driver == "overlay":
+        STORAGE = ["--storage-driver", "overlay", "--root", OVERLAY_ROOT[0], "--runroot", OVERLAY_ROOT[1]]
+    else:
+        STORAGE = ["--storage-driver", "vfs"]
+    log(f"container storage: {' '.join(STORAGE)}")
+    return driver
+
+
 def buildah(*args: str, check_rc: bool = True, quiet: bool = False, **kw) -> subprocess.CompletedProcess:
-    cmd = ["buildah", "--storage-driver", "vfs", *args]
+    cmd = ["buildah", *STORAGE, *args]
     if not quiet:
         log("+ " + " ".join(cmd))
     r = subprocess.run(cmd, text=True, capture_output=True, **kw)
@@ -212,7 +252,7 @@ def build(tag: str, rev: str | None, layers: bool) -> None:
         args = ["bud", "--format", "docker", "--isolation", "chroot", "--network", "host", "--pull=never", "-t", tag]
         if layers:
             args.append("--layers")
-        cmd = ["buildah", "--storage-driver", "vfs", *args, str(src)]
+        cmd = ["buildah", *STORAGE, *args, str(src)]
         log("+ " + " ".join(cmd))
         p = subprocess.Popen(cmd, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         dropped = []
@@ -260,7 +300,7 @@ class Container:
 
     def start(self, label: str, argv: list[str], env: dict[str, str]) -> subprocess.Popen:
         logf = Path(tempfile.mkstemp(prefix=f"sensorium-{label}-", suffix=".log")[1])
-        cmd = ["buildah", "--storage-driver", "vfs", "run", "--isolation", "chroot", "--network", "host"]
+        cmd = ["buildah", *STORAGE, "run", "--isolation", "chroot", "--network", "host"]
         for k, v in env.items():
             cmd += ["--env", f"{k}={v}"]
         cmd += [self.name, "--", *argv]
@@ -409,6 +449,19 @@ DISPLAY = {
 }
 
 
+def find_key(obj, key: str):
+    """The first value of ``key`` anywhere in a JSON document."""
+    if isinstance(obj, dict):
+        if key in obj:
+            return obj[key]
+        obj = list(obj.values())
+    if isinstance(obj, list):
+        for item in obj:
+            if isinstance(item, (dict, list)) and (found := find_key(item, key)) is not None:
+                return found
+    return None
+
+
 def check_api(c: Container, cfg: dict, hc: list[str], user: str, user_uid: int, scheduler: str | None) -> None:
     port = free_port()
     env = {"SENSORIUM_HOST": "127.0.0.1", "SENSORIUM_PORT": str(port), "SENSORIUM_ROLE_FILE": "/tmp/sensorium-role-api"}
@@ -434,6 +487,8 @@ def check_api(c: Container, cfg: dict, hc: list[str], user: str, user_uid: int, 
     check(st == 200, f"POST /v1/captures (Mitsuba Cornell box, 16×16, 4 spp): {st} {body[:400]!r}")
     cap3 = json.loads(body)
     check(max(max(row) for row in cap3["mean"]) > 0, "the Mitsuba capture sees light")
+    renderer = find_key(cap3, "renderer") or {}
+    check(renderer.get("variant") == "llvm_ad_spectral", f"Mitsuba runs its LLVM variant (DRJIT_LIBLLVM_PATH): {renderer}")
 
     st, headers, body = http("POST", f"{base}/v1/displays?format=png", DISPLAY)
     check(st == 200 and body[:8] == b"\x89PNG\r\n\x1a\n", f"POST /v1/displays?format=png (CRT): {st}, {len(body)} bytes")
@@ -485,6 +540,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--install", action="store_true", help="apt-get install buildah and debootstrap when missing (root)")
     ap.add_argument("--rebuild-base", action="store_true", help="make the debootstrap stand-in base image again")
     ap.add_argument("--no-layers", action="store_true", help="build without the layer cache")
+    ap.add_argument("--storage", choices=("auto", "overlay", "vfs"), default="auto", help="container storage driver (auto: overlay where it mounts)")
+    ap.add_argument("--keep-dangling", action="store_true", help="do not remove the previous builds' untagged images")
     ap.add_argument("--no-roles", action="store_true", help="skip the scheduler and worker roles")
     ap.add_argument("--mirror", default=os.environ.get("SENSORIUM_DEBIAN_MIRROR", "http://deb.debian.org/debian"))
     ap.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
@@ -498,6 +555,7 @@ def main(argv: list[str] | None = None) -> int:
             if not ensure_tools(args.install):
                 summary["skipped"] = "buildah or debootstrap not installed"
                 return SKIP
+            summary["storage"] = choose_storage(args.storage)
         with step("base image"):
             summary["base"] = ensure_base(args.rebuild_base, args.mirror)
         with step("build"):
@@ -531,6 +589,9 @@ def main(argv: list[str] | None = None) -> int:
                 if not summary["ok"]:
                     print(f"----- {label} log -----\n{c.tail(label)}", flush=True)
             c.close()
+        if summary["ok"] and not args.keep_dangling:
+            with step("cleanup"):  # the previous builds' images and cache layers that nothing refers to
+                buildah("rmi", "--prune", check_rc=False)
         TIMES["total"] = round(time.monotonic() - t_all, 1)
         text = json.dumps(summary, indent=1)
         print(text, flush=True)
