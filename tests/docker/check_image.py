@@ -134,10 +134,16 @@ def ensure_tools(install: bool) -> bool:
     if missing and install and os.geteuid() == 0:
         log(f"installing {missing} with apt")
         subprocess.run(["apt-get", "update", "-q"], check=True)
-        subprocess.run(["apt-get", "install", "-y", "-q", *missing], check=True, env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"})
+        subprocess.run(
+            ["apt-get", "install", "-y", "-q", *missing],
+            check=True,
+            env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"},
+        )
         missing = [t for t in ("buildah", "debootstrap") if shutil.which(t) is None]
     if missing:
-        log(f"SKIP: {' and '.join(missing)} not installed (apt-get install buildah debootstrap, or run as root with --install)")
+        log(
+            f"SKIP: {' and '.join(missing)} not installed (apt-get install buildah debootstrap, or run as root with --install)"
+        )
         return False
     ensure_ulimits()
     return True
@@ -185,7 +191,9 @@ def ensure_base(rebuild: bool, mirror: str) -> str:
     rootfs = work / "rootfs"
     try:
         log(f"making a stand-in for {BASE} with debootstrap from {mirror}")
-        subprocess.run(["debootstrap", "--variant=minbase", "bookworm", str(rootfs), mirror], check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(
+            ["debootstrap", "--variant=minbase", "bookworm", str(rootfs), mirror], check=True, stdout=subprocess.DEVNULL
+        )
         shutil.copy("/etc/resolv.conf", rootfs / "etc/resolv.conf")
         subprocess.run(
             [
@@ -236,7 +244,12 @@ def ensure_base(rebuild: bool, mirror: str) -> str:
 def source_tree(dest: Path, rev: str | None) -> str:
     """A clean tree: what git tracks (with uncommitted changes to tracked files when ``rev`` is None)."""
     if rev is None:
-        rev = subprocess.run(["git", "stash", "create"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip() or "HEAD"
+        rev = (
+            subprocess.run(
+                ["git", "stash", "create"], cwd=ROOT, capture_output=True, text=True, check=True
+            ).stdout.strip()
+            or "HEAD"
+        )
     archive = subprocess.Popen(["git", "archive", "--format=tar", rev], cwd=ROOT, stdout=subprocess.PIPE)
     subprocess.run(["tar", "-x", "-C", str(dest)], stdin=archive.stdout, check=True)
     if archive.wait() != 0:
@@ -368,7 +381,9 @@ def healthcheck_argv(cfg: dict) -> list[str]:
     return test[1:] if test[0] == "CMD" else ["/bin/sh", "-c", test[1]]
 
 
-def wait_healthy(c: Container, argv: list[str], env: dict[str, str], proc: subprocess.Popen, label: str, limit_s: float) -> float:
+def wait_healthy(
+    c: Container, argv: list[str], env: dict[str, str], proc: subprocess.Popen, label: str, limit_s: float
+) -> float:
     t0 = time.monotonic()
     last = None
     while time.monotonic() - t0 < limit_s:
@@ -378,7 +393,9 @@ def wait_healthy(c: Container, argv: list[str], env: dict[str, str], proc: subpr
         if last.returncode == 0:
             return time.monotonic() - t0
         time.sleep(1)
-    raise CheckFailed(f"{label}: HEALTHCHECK did not succeed in {limit_s} s: {last and last.stderr[-500:]}\n{c.tail(label)}")
+    raise CheckFailed(
+        f"{label}: HEALTHCHECK did not succeed in {limit_s} s: {last and last.stderr[-500:]}\n{c.tail(label)}"
+    )
 
 
 # ------------------------------------------------------------------------------------------------ 4. the roles
@@ -406,14 +423,33 @@ def check_roles(c: Container, cfg: dict, hc: list[str], user_uid: int) -> str:
     entry = cfg.get("Entrypoint") or []
     sched = c.start(
         "scheduler",
-        [*entry, "scheduler", "--host", "127.0.0.1", "--port", str(sched_port), "--dashboard-address", f"127.0.0.1:{sched_http}"],
+        [
+            *entry,
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(sched_port),
+            "--dashboard-address",
+            f"127.0.0.1:{sched_http}",
+        ],
         s_env,
     )
     t = wait_healthy(c, hc, s_env, sched, "scheduler", 120)
     log(f"ok: the scheduler's HEALTHCHECK succeeded after {t:.1f} s")
     worker = c.start(
         "worker",
-        [*entry, "worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--dashboard-address", f"127.0.0.1:{worker_http}"],
+        [
+            *entry,
+            "worker",
+            address,
+            "--host",
+            "127.0.0.1",
+            "--nthreads",
+            "1",
+            "--dashboard-address",
+            f"127.0.0.1:{worker_http}",
+        ],
         w_env,
     )
     t = wait_healthy(c, hc, w_env, worker, "worker", 120)
@@ -423,7 +459,9 @@ def check_roles(c: Container, cfg: dict, hc: list[str], user_uid: int) -> str:
     got = json.loads(r.stdout.strip().splitlines()[-1])
     check(got["workers"] == 1, f"the worker registered with the scheduler ({got})")
     check(got["uid"] == user_uid, f"a task runs on the worker as the image's user, uid {user_uid} ({got})")
-    check(all(u == user_uid for u in session_uids(sched, "scheduler")), "the scheduler process runs as the image's user")
+    check(
+        all(u == user_uid for u in session_uids(sched, "scheduler")), "the scheduler process runs as the image's user"
+    )
     return address
 
 
@@ -481,17 +519,24 @@ def check_api(c: Container, cfg: dict, hc: list[str], user: str, user_uid: int, 
     st, _, body = http("POST", f"{base}/v1/captures", CAPTURE)
     check(st == 200, f"POST /v1/captures (zone plate, 24×24, 4 spp): {st} {body[:300]!r}")
     cap = json.loads(body)
-    check(len(cap["mean"]) == 24 and len(cap["mean"][0]) == 24 and "std_error" in cap, "the capture has 24×24 means and standard errors")
+    check(
+        len(cap["mean"]) == 24 and len(cap["mean"][0]) == 24 and "std_error" in cap,
+        "the capture has 24×24 means and standard errors",
+    )
 
     st, _, body = http("POST", f"{base}/v1/captures", CAPTURE_3D, timeout=300)
     check(st == 200, f"POST /v1/captures (Mitsuba Cornell box, 16×16, 4 spp): {st} {body[:400]!r}")
     cap3 = json.loads(body)
     check(max(max(row) for row in cap3["mean"]) > 0, "the Mitsuba capture sees light")
     renderer = find_key(cap3, "renderer") or {}
-    check(renderer.get("variant") == "llvm_ad_spectral", f"Mitsuba runs its LLVM variant (DRJIT_LIBLLVM_PATH): {renderer}")
+    check(
+        renderer.get("variant") == "llvm_ad_spectral", f"Mitsuba runs its LLVM variant (DRJIT_LIBLLVM_PATH): {renderer}"
+    )
 
     st, headers, body = http("POST", f"{base}/v1/displays?format=png", DISPLAY)
-    check(st == 200 and body[:8] == b"\x89PNG\r\n\x1a\n", f"POST /v1/displays?format=png (CRT): {st}, {len(body)} bytes")
+    check(
+        st == 200 and body[:8] == b"\x89PNG\r\n\x1a\n", f"POST /v1/displays?format=png (CRT): {st}, {len(body)} bytes"
+    )
 
     st, _, body = http("GET", f"{base}/openapi.json")
     paths = json.loads(body).get("paths", {}) if st == 200 else {}
@@ -502,11 +547,19 @@ def check_api(c: Container, cfg: dict, hc: list[str], user: str, user_uid: int, 
         log("SKIP: job step — the API has no /v1/jobs route in this tree")
 
     uids = session_uids(api, "service")
-    check(bool(uids) and all(u == user_uid for u in uids), f"the serving process runs as {user} (uid {user_uid}), not root: {uids}")
+    check(
+        bool(uids) and all(u == user_uid for u in uids),
+        f"the serving process runs as {user} (uid {user_uid}), not root: {uids}",
+    )
     r = c.run(["id", "-u"], env=env)
-    check(r.returncode == 0 and int(r.stdout.strip()) == user_uid, f"the image's default user is uid {user_uid}: {r.stdout.strip()}")
+    check(
+        r.returncode == 0 and int(r.stdout.strip()) == user_uid,
+        f"the image's default user is uid {user_uid}: {r.stdout.strip()}",
+    )
     # whatever the service wrote under its home (data directory, assets) belongs to the user
-    r = c.run(["sh", "-c", f"find /home/{user} /data -xdev ! -user {user} 2>/dev/null | head -n 5"], env=env, user="root")
+    r = c.run(
+        ["sh", "-c", f"find /home/{user} /data -xdev ! -user {user} 2>/dev/null | head -n 5"], env=env, user="root"
+    )
     check(r.stdout.strip() == "", f"nothing under /home/{user} or /data belongs to another user: {r.stdout.strip()!r}")
 
 
@@ -522,12 +575,18 @@ def check_job(base: str, scheduler: str | None) -> None:
         if job.get("state") in ("succeeded", "failed", "cancelled") or time.monotonic() - t0 > 180:
             break
         time.sleep(0.5)
-    check(job.get("state") == "succeeded", f"the job succeeded{' on ' + scheduler if scheduler else ''}: {json.dumps(job)[:500]}")
+    check(
+        job.get("state") == "succeeded",
+        f"the job succeeded{' on ' + scheduler if scheduler else ''}: {json.dumps(job)[:500]}",
+    )
     st, _, body = http("GET", f"{base}{location}/result?format=json")
     check(st == 200, f"GET {location}/result: {st}")
     st2, _, sync = http("POST", f"{base}/v1/captures", CAPTURE)
     a, b = json.loads(body), json.loads(sync)
-    check(a["mean"] == b["mean"] and a["std_error"] == b["std_error"], "the job's result has the synchronous capture's values")
+    check(
+        a["mean"] == b["mean"] and a["std_error"] == b["std_error"],
+        "the job's result has the synchronous capture's values",
+    )
 
 
 # --------------------------------------------------------------------------------------------------------- main
@@ -536,11 +595,22 @@ def check_job(base: str, scheduler: str | None) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tag", default="localhost/sensorium:test")
-    ap.add_argument("--rev", default=None, help="git revision to build (default: the checkout, with uncommitted changes to tracked files)")
-    ap.add_argument("--install", action="store_true", help="apt-get install buildah and debootstrap when missing (root)")
+    ap.add_argument(
+        "--rev",
+        default=None,
+        help="git revision to build (default: the checkout, with uncommitted changes to tracked files)",
+    )
+    ap.add_argument(
+        "--install", action="store_true", help="apt-get install buildah and debootstrap when missing (root)"
+    )
     ap.add_argument("--rebuild-base", action="store_true", help="make the debootstrap stand-in base image again")
     ap.add_argument("--no-layers", action="store_true", help="build without the layer cache")
-    ap.add_argument("--storage", choices=("auto", "overlay", "vfs"), default="auto", help="container storage driver (auto: overlay where it mounts)")
+    ap.add_argument(
+        "--storage",
+        choices=("auto", "overlay", "vfs"),
+        default="auto",
+        help="container storage driver (auto: overlay where it mounts)",
+    )
     ap.add_argument("--keep-dangling", action="store_true", help="do not remove the previous builds' untagged images")
     ap.add_argument("--no-roles", action="store_true", help="skip the scheduler and worker roles")
     ap.add_argument("--mirror", default=os.environ.get("SENSORIUM_DEBIAN_MIRROR", "http://deb.debian.org/debian"))
@@ -562,7 +632,10 @@ def main(argv: list[str] | None = None) -> int:
             build(args.tag, args.rev, layers=not args.no_layers)
         cfg = image_config(args.tag)
         user = cfg.get("User") or "root"
-        check(user not in ("", "root", "0") and not user.startswith(("0:", "root:")), f"the image's USER is not root ({user!r})")
+        check(
+            user not in ("", "root", "0") and not user.startswith(("0:", "root:")),
+            f"the image's USER is not root ({user!r})",
+        )
         hc = healthcheck_argv(cfg)
         with step("container"):
             c = Container(args.tag)

@@ -38,5 +38,7 @@ def test_image_builds_serves_runs_the_roles_and_is_not_root():
         pytest.skip(summary.get("skipped", "tools missing"))
     # the step times go to the report (-rA or -s shows them)
     print(json.dumps(summary, indent=1))
-    assert r.returncode == 0, f"{summary.get('failure', '')}\n----- output tail -----\n{r.stdout[-8000:]}\n{r.stderr[-3000:]}"
+    assert r.returncode == 0, (
+        f"{summary.get('failure', '')}\n----- output tail -----\n{r.stdout[-8000:]}\n{r.stderr[-3000:]}"
+    )
     assert summary["ok"]
