@@ -242,26 +242,26 @@ def ensure_base(rebuild: bool, mirror: str) -> str:
 
 
 def source_tree(dest: Path, rev: str | None) -> str:
-    """A clean tree: what git tracks (with uncommitted changes to tracked files when ``rev`` is None)."""
+    """A clean tree: what git tracks (with uncommitted changes to tracked files when ``rev`` is None); outside
+    a git checkout, a copy of the tree (the .dockerignore allow-list keeps the rest out of the build)."""
+    if not (ROOT / ".git").exists():
+        shutil.copytree(ROOT, dest, dirs_exist_ok=True, ignore=shutil.ignore_patterns(".venv", "__pycache__", "*.pyc"))
+        return "a copy of the tree (not a git checkout)"
     if rev is None:
-        rev = (
-            subprocess.run(
-                ["git", "stash", "create"], cwd=ROOT, capture_output=True, text=True, check=True
-            ).stdout.strip()
-            or "HEAD"
-        )
+        stash = subprocess.run(["git", "stash", "create"], cwd=ROOT, capture_output=True, text=True, check=True)
+        rev = stash.stdout.strip() or "HEAD"
     archive = subprocess.Popen(["git", "archive", "--format=tar", rev], cwd=ROOT, stdout=subprocess.PIPE)
     subprocess.run(["tar", "-x", "-C", str(dest)], stdin=archive.stdout, check=True)
     if archive.wait() != 0:
         raise CheckFailed(f"git archive {rev} failed")
-    return rev
+    return f"git archive {rev}"
 
 
 def build(tag: str, rev: str | None, layers: bool) -> None:
     src = Path(tempfile.mkdtemp(prefix="sensorium-src-", dir="/var/tmp"))
     try:
         used = source_tree(src, rev)
-        log(f"build context: git archive {used} (.dockerignore applies)")
+        log(f"build context: {used} (.dockerignore applies)")
         args = ["bud", "--format", "docker", "--isolation", "chroot", "--network", "host", "--pull=never", "-t", tag]
         if layers:
             args.append("--layers")
@@ -404,64 +404,44 @@ CLUSTER_CHECK = """
 import json, os, sys
 from distributed import Client
 client = Client(sys.argv[1], timeout=60)
-client.wait_for_workers(1, timeout=120)
-info = client.scheduler_info()
+client.wait_for_workers(int(sys.argv[2]), timeout=120)
+info = client.scheduler_info(n_workers=-1)
 def probe():
     import os, service.app.settings as s
-    return {"uid": os.getuid(), "version": s.VERSION}
-out = client.submit(probe, pure=False).result(timeout=120)
-print(json.dumps({"workers": len(info["workers"]), **out}))
+    return os.getuid()
+uids = client.run(probe)  # on every worker
+print(json.dumps({"workers": len(info["workers"]), "uids": sorted(uids.values())}))
 client.close()
 """
 
 
+WORKERS = 2  # as in docker-compose.yml
+
+
 def check_roles(c: Container, cfg: dict, hc: list[str], user_uid: int) -> str:
-    sched_port, sched_http, worker_http = free_port(), free_port(), free_port()
+    """A scheduler and two workers started with the image's entrypoint, as docker-compose.yml starts them
+    (plus loopback addresses and free ports: they share this machine's network)."""
+    sched_port, sched_http = free_port(), free_port()
     address = f"tcp://127.0.0.1:{sched_port}"
-    s_env = {"SENSORIUM_ROLE_FILE": "/tmp/sensorium-role-scheduler"}
-    w_env = {"SENSORIUM_ROLE_FILE": "/tmp/sensorium-role-worker"}
     entry = cfg.get("Entrypoint") or []
-    sched = c.start(
-        "scheduler",
-        [
-            *entry,
-            "scheduler",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(sched_port),
-            "--dashboard-address",
-            f"127.0.0.1:{sched_http}",
-        ],
-        s_env,
-    )
+    s_env = {"SENSORIUM_ROLE_FILE": "/tmp/sensorium-role-scheduler"}
+    sched_argv = [*entry, "scheduler", "--host", "127.0.0.1", "--port", str(sched_port)]
+    sched = c.start("scheduler", [*sched_argv, "--dashboard-address", f"127.0.0.1:{sched_http}"], s_env)
     t = wait_healthy(c, hc, s_env, sched, "scheduler", 120)
     log(f"ok: the scheduler's HEALTHCHECK succeeded after {t:.1f} s")
-    worker = c.start(
-        "worker",
-        [
-            *entry,
-            "worker",
-            address,
-            "--host",
-            "127.0.0.1",
-            "--nthreads",
-            "1",
-            "--dashboard-address",
-            f"127.0.0.1:{worker_http}",
-        ],
-        w_env,
-    )
-    t = wait_healthy(c, hc, w_env, worker, "worker", 120)
-    log(f"ok: the worker's HEALTHCHECK succeeded after {t:.1f} s")
-    r = c.run(["python", "-c", CLUSTER_CHECK, address], timeout=240)
+    for k in range(1, WORKERS + 1):
+        w_env = {"SENSORIUM_ROLE_FILE": f"/tmp/sensorium-role-worker-{k}"}
+        argv = [*entry, "worker", address, "--host", "127.0.0.1", "--dashboard-address", f"127.0.0.1:{free_port()}"]
+        worker = c.start(f"worker-{k}", argv, w_env)
+        t = wait_healthy(c, hc, w_env, worker, f"worker-{k}", 120)
+        log(f"ok: worker-{k}'s HEALTHCHECK succeeded after {t:.1f} s")
+    r = c.run(["python", "-c", CLUSTER_CHECK, address, str(WORKERS)], timeout=240)
     check(r.returncode == 0, f"a client in the image reaches the scheduler: {r.stderr[-1500:]}")
     got = json.loads(r.stdout.strip().splitlines()[-1])
-    check(got["workers"] == 1, f"the worker registered with the scheduler ({got})")
-    check(got["uid"] == user_uid, f"a task runs on the worker as the image's user, uid {user_uid} ({got})")
-    check(
-        all(u == user_uid for u in session_uids(sched, "scheduler")), "the scheduler process runs as the image's user"
-    )
+    check(got["workers"] == WORKERS, f"the {WORKERS} workers registered with the scheduler ({got})")
+    check(got["uids"] == [user_uid] * WORKERS, f"tasks run on every worker as the image's user, uid {user_uid} ({got})")
+    uids = session_uids(sched, "scheduler")
+    check(bool(uids) and all(u == user_uid for u in uids), f"the scheduler process runs as the image's user: {uids}")
     return address
 
 
@@ -500,7 +480,9 @@ def find_key(obj, key: str):
     return None
 
 
-def check_api(c: Container, cfg: dict, hc: list[str], user: str, user_uid: int, scheduler: str | None) -> None:
+def check_api(
+    c: Container, cfg: dict, hc: list[str], user: str, user_uid: int, scheduler: str | None, workers: int
+) -> None:
     port = free_port()
     env = {"SENSORIUM_HOST": "127.0.0.1", "SENSORIUM_PORT": str(port), "SENSORIUM_ROLE_FILE": "/tmp/sensorium-role-api"}
     if scheduler:
@@ -541,7 +523,7 @@ def check_api(c: Container, cfg: dict, hc: list[str], user: str, user_uid: int, 
     st, _, body = http("GET", f"{base}/openapi.json")
     paths = json.loads(body).get("paths", {}) if st == 200 else {}
     if "/v1/jobs" in paths:
-        check_job(base, scheduler)
+        check_job(base, scheduler, workers)
     else:
         NOTES.append("job step SKIPPED: this API has no /v1/jobs (the jobs API is not in this tree)")
         log("SKIP: job step — the API has no /v1/jobs route in this tree")
@@ -563,30 +545,38 @@ def check_api(c: Container, cfg: dict, hc: list[str], user: str, user_uid: int, 
     check(r.stdout.strip() == "", f"nothing under /home/{user} or /data belongs to another user: {r.stdout.strip()!r}")
 
 
-def check_job(base: str, scheduler: str | None) -> None:
-    st, headers, body = http("POST", f"{base}/v1/jobs", {"kind": "capture", "request": CAPTURE})
-    check(st == 202, f"POST /v1/jobs (capture): {st} {body[:300]!r}")
-    job = json.loads(body)
-    location = headers.get("location") or headers.get("Location") or f"/v1/jobs/{job['id']}"
-    t0 = time.monotonic()
-    while True:
-        st, _, body = http("GET", base + location)
+RETINA = {
+    "scene": {"kind": "grating", "frequency_cycles_per_m": 3000},
+    "sensor": {"kind": "retina", "field_deg": [0.25, 0.25], "center_ecc_deg": [3, 0]},
+    "output_quantity": "isomerizations",
+}
+
+
+def check_job(base: str, scheduler: str | None, workers: int) -> None:
+    """Jobs through the API on the cluster: a tiled zone-plate capture and a cone-mosaic capture (a whole-job
+    task), each polled to ``succeeded``; the result's EXR is the synchronous endpoint's, byte for byte."""
+    for name, request in (("zone plate", CAPTURE), ("retina", RETINA)):
+        st, headers, body = http("POST", f"{base}/v1/jobs", {"kind": "capture", "request": request})
+        check(st == 202, f"POST /v1/jobs ({name} capture): {st} {body[:300]!r}")
         job = json.loads(body)
-        if job.get("state") in ("succeeded", "failed", "cancelled") or time.monotonic() - t0 > 180:
-            break
-        time.sleep(0.5)
-    check(
-        job.get("state") == "succeeded",
-        f"the job succeeded{' on ' + scheduler if scheduler else ''}: {json.dumps(job)[:500]}",
-    )
-    st, _, body = http("GET", f"{base}{location}/result?format=json")
-    check(st == 200, f"GET {location}/result: {st}")
-    st2, _, sync = http("POST", f"{base}/v1/captures", CAPTURE)
-    a, b = json.loads(body), json.loads(sync)
-    check(
-        a["mean"] == b["mean"] and a["std_error"] == b["std_error"],
-        "the job's result has the synchronous capture's values",
-    )
+        location = headers.get("location") or headers.get("Location") or f"/v1/jobs/{job['id']}"
+        t0 = time.monotonic()
+        while job.get("state") not in ("succeeded", "failed", "cancelled") and time.monotonic() - t0 < 180:
+            time.sleep(0.5)
+            st, _, body = http("GET", base + location)
+            job = json.loads(body)
+        check(job.get("state") == "succeeded", f"the {name} job succeeded: {json.dumps(job)[:600]}")
+        st, _, mine = http("GET", f"{base}{location}/result?format=exr")
+        check(st == 200 and len(mine) > 0, f"GET {location}/result?format=exr: {st}, {len(mine)} bytes")
+        st, _, sync = http("POST", f"{base}/v1/captures?format=exr", request)
+        check(mine == sync, f"the {name} job's EXR is the synchronous capture's, byte for byte ({len(mine)} bytes)")
+    st, _, body = http("GET", f"{base}/v1/health")
+    jobs = json.loads(body).get("jobs") or {}
+    if scheduler:
+        check(
+            jobs.get("scheduler") == scheduler and jobs.get("workers") == workers,
+            f"the API ran the jobs on the scheduler it was given, with its {workers} workers: {jobs}",
+        )
 
 
 # --------------------------------------------------------------------------------------------------------- main
@@ -649,7 +639,7 @@ def main(argv: list[str] | None = None) -> int:
             with step("scheduler and worker roles"):
                 scheduler = check_roles(c, cfg, hc, user_uid)
         with step("api"):
-            check_api(c, cfg, hc, user, user_uid, scheduler)
+            check_api(c, cfg, hc, user, user_uid, scheduler, WORKERS if scheduler else 0)
         summary["ok"] = True
         return 0
     except CheckFailed as exc:
