@@ -29,7 +29,8 @@ ENV DRJIT_LIBLLVM_PATH=/usr/local/lib/libLLVM-19-drjit.so
 ENV SENSORIUM_HOST=0.0.0.0 \
     SENSORIUM_PORT=8000 \
     SENSORIUM_DATA_DIR=/data \
-    SENSORIUM_ASSET_DIR=/home/sensorium/assets
+    SENSORIUM_ASSET_DIR=/home/sensorium/assets \
+    NUMBA_CACHE_DIR=/var/cache/sensorium/numba
 EXPOSE 8000 8786 8787
 VOLUME ["/data"]
 HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 CMD ["sensorium-healthcheck"]
@@ -44,13 +45,19 @@ print('\n'.join(p['build-system']['requires'] + p['project']['dependencies']))" 
  && pip install -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
 
-# The package, the entrypoint (the roles) and the HEALTHCHECK command, in one layer: .dockerignore admits only
-# README.md, LICENSE, pyproject.toml, the four packages and docker/.  Installed without dependency resolution
-# and without download: everything it needs is installed above.
-COPY . ./
-RUN pip install --no-deps --no-build-isolation . \
- && install -m 0755 docker/entrypoint.sh /usr/local/bin/sensorium-entrypoint \
- && install -m 0755 docker/healthcheck.py /usr/local/bin/sensorium-healthcheck \
- && rm -rf build ./*.egg-info
+# The package, the entrypoint (the roles) and the HEALTHCHECK command, from the build context in one layer
+# (.dockerignore admits only README.md, LICENSE, pyproject.toml, the four packages and docker/), installed
+# without dependency resolution and without download: everything it needs is installed above.  The source
+# copy is removed, so every process imports the installed package.  Then the numba kernels are compiled into
+# NUMBA_CACHE_DIR (docker/precompile.py), so that the first capture of a container or of a Dask worker does
+# not spend about a minute compiling them.
+COPY . /src/
+RUN pip install --no-deps --no-build-isolation /src \
+ && install -m 0755 /src/docker/entrypoint.sh /usr/local/bin/sensorium-entrypoint \
+ && install -m 0755 /src/docker/healthcheck.py /usr/local/bin/sensorium-healthcheck \
+ && mkdir -p "$NUMBA_CACHE_DIR" \
+ && python /src/docker/precompile.py \
+ && chown -R sensorium:sensorium "$NUMBA_CACHE_DIR" \
+ && rm -rf /src
 
 USER sensorium

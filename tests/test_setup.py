@@ -56,7 +56,7 @@ def _image_scripts(ins):
     """{path in the image: path in the checkout} of the scripts the Dockerfile installs from docker/."""
     found = {}
     for run in ins["RUN"]:
-        for m in re.finditer(r"install -m 0?755 (docker/\S+) (/\S+)", run):
+        for m in re.finditer(r"install -m 0?755 (?:/src/)?(docker/\S+) (/\S+)", run):
             found[m.group(2)] = m.group(1)
     return found
 
@@ -74,7 +74,7 @@ def test_dockerfile_matches_pyproject_and_service():
     assert any("libllvm19" in r and "libatomic1" in r for r in ins["RUN"]), "Dr.Jit needs libLLVM 19 and libatomic"
     # the source is copied in one layer (COPY . ./, what .dockerignore admits): every package pyproject
     # installs, pyproject's readme, the licence file and the image's scripts are admitted, and exist
-    assert ins["COPY"][1:] == [". ./"], "after pyproject.toml, the build context is copied in one layer"
+    assert ins["COPY"][1:] == [". /src/"], "after pyproject.toml, the build context is copied in one layer"
     patterns = _dockerignore()
     packages = [p.rstrip("*") for p in pyproject["tool"]["setuptools"]["packages"]["find"]["include"]]
     for path in [f"{pkg}/__init__.py" for pkg in packages] + ["README.md", "LICENSE", *_image_scripts(ins).values()]:
@@ -86,7 +86,7 @@ def test_dockerfile_matches_pyproject_and_service():
     first_source = next(i for i, (w, rest) in enumerate(order) if w == "COPY" and "pyproject.toml" not in rest)
     deps = [i for i, (w, rest) in enumerate(order) if w == "RUN" and "pip install -r" in rest]
     assert deps and deps[0] < first_source, "dependencies must be installed before the source is copied"
-    install = [rest for w, rest in order[first_source:] if w == "RUN" and re.search(r"pip install\b.*\s\.(\s|$)", rest)]
+    install = [rest for w, rest in order[first_source:] if w == "RUN" and re.search(r"pip install\b.*\s(\.|/src)(\s|$)", rest)]
     assert install and "--no-deps" in install[0], "the package itself is installed last, without dependencies"
     # non-root user
     assert ins["USER"][-1] not in ("root", "0")
