@@ -21,7 +21,8 @@ services:
 
   worker-1: &worker
     <<: *sensorium
-    command: ["worker", "tcp://scheduler:8786"]   # threads: one per core of the container
+    # worker processes of one thread each, as docs/jobs.md advises (the integrand's Python holds the GIL)
+    command: ["worker", "tcp://scheduler:8786", "--nworkers", "${SENSORIUM_WORKER_PROCESSES:-2}", "--nthreads", "1"]
     depends_on:
       scheduler:
         condition: service_healthy

@@ -431,7 +431,8 @@ def check_roles(c: Container, cfg: dict, hc: list[str], user_uid: int) -> str:
     log(f"ok: the scheduler's HEALTHCHECK succeeded after {t:.1f} s")
     for k in range(1, WORKERS + 1):
         w_env = {"SENSORIUM_ROLE_FILE": f"/tmp/sensorium-role-worker-{k}"}
-        argv = [*entry, "worker", address, "--host", "127.0.0.1", "--dashboard-address", f"127.0.0.1:{free_port()}"]
+        argv = [*entry, "worker", address, "--nworkers", "1", "--nthreads", "1"]
+        argv += ["--host", "127.0.0.1", "--dashboard-address", f"127.0.0.1:{free_port()}"]
         worker = c.start(f"worker-{k}", argv, w_env)
         t = wait_healthy(c, hc, w_env, worker, f"worker-{k}", 120)
         log(f"ok: worker-{k}'s HEALTHCHECK succeeded after {t:.1f} s")
@@ -498,7 +499,9 @@ def check_api(
     st, _, body = http("GET", f"{base}/v1/health")
     check(st == 200, f"GET /v1/health from the host: {st} {body[:200]!r}")
 
+    t0 = time.monotonic()
     st, _, body = http("POST", f"{base}/v1/captures", CAPTURE)
+    TIMES["first capture"] = round(time.monotonic() - t0, 2)  # numba kernels: compiled in the image, not here
     check(st == 200, f"POST /v1/captures (zone plate, 24×24, 4 spp): {st} {body[:300]!r}")
     cap = json.loads(body)
     check(
