@@ -86,7 +86,9 @@ def test_dockerfile_matches_pyproject_and_service():
     first_source = next(i for i, (w, rest) in enumerate(order) if w == "COPY" and "pyproject.toml" not in rest)
     deps = [i for i, (w, rest) in enumerate(order) if w == "RUN" and "pip install -r" in rest]
     assert deps and deps[0] < first_source, "dependencies must be installed before the source is copied"
-    install = [rest for w, rest in order[first_source:] if w == "RUN" and re.search(r"pip install\b.*\s(\.|/src)(\s|$)", rest)]
+    install = [
+        rest for w, rest in order[first_source:] if w == "RUN" and re.search(r"pip install\b.*\s(\.|/src)(\s|$)", rest)
+    ]
     assert install and "--no-deps" in install[0], "the package itself is installed last, without dependencies"
     # non-root user
     assert ins["USER"][-1] not in ("root", "0")

@@ -60,7 +60,10 @@ class JobService:
 
     def __init__(self, settings: Settings, limits: Limits | None = None) -> None:
         self.settings = settings
-        self.limits = limits if limits is not None else settings.limits()
+        limits = limits if limits is not None else settings.limits()
+        # exactly the engine's Limits, not a subclass (the app passes its Settings): run_task rebuilds them on
+        # a worker from model_dump(), which must carry no other field
+        self.limits = Limits(**{name: getattr(limits, name) for name in Limits.model_fields})
         data_dir = settings.data_dir
         os.makedirs(data_dir, mode=0o700, exist_ok=True)
         self.store = JobStore(settings.jobs_db or os.path.join(data_dir, "jobs.sqlite3"))
