@@ -314,3 +314,133 @@ def test_grid_sampler_reports_no_error_and_refuses_adaptive_stopping():
             }
         )
     assert exc.value.field == "sampling.target_rel_error"
+
+
+# ---------------------------------------------------------------- tiles bounded in samples (issue 16, defect 1)
+def test_tiles_are_bounded_in_samples_whatever_the_split():
+    from service.engine.integrator import replicates_per_step, tile_photosites
+
+    for n, R in [(4, 4), (16, 4), (4096, 4), (65536, 4), (65536, 65536), (64, 1)]:
+        for tile_samples in [1, 1000, 4096, 2**19]:
+            m = n // R
+            per = tile_photosites(n, tile_samples)
+            step = replicates_per_step(m, R, tile_samples)
+            held = per * m * step  # samples drawn and evaluated at once by one worker
+            assert held <= max(tile_samples, m)
+            assert step == R or per == 1  # replicates are split only for single-photosite tiles
+    assert tile_photosites(65536, 2**19) == 8  # was 1024: 1024 × 65536 samples in one tile
+
+
+@pytest.mark.parametrize("name", SAMPLER_NAMES)
+def test_splitting_a_photosite_over_steps_combines_its_moments_exactly(name):
+    # 64 spp in 4 replicates of 16; tile_samples 16 → every photosite in 4 one-replicate steps; 40 → 2 + 2;
+    # 3 photosites per tile (not a block multiple) for 192: tiles start inside sampler blocks (jump ahead)
+    from service.engine.pooling import grid_neighbour_sum
+
+    sites = GridPhotosites(23, 17, 5e-6, 5e-6, BoxAperture(5e-6, 5e-6))
+    scene = ZonePlate(k=3e10)
+    s = make_sampler(name)
+    R = 4 if name != "random" else 64
+    pool = grid_neighbour_sum(23, 17)
+    whole = integrate(scene, sites, s, 64, R, seed=3, tile_samples=2**20, neighbour_sum=pool)
+    for tile_samples in (16, 40, 192):
+        split = integrate(scene, sites, s, 64, R, seed=3, tile_samples=tile_samples, neighbour_sum=pool)
+        np.testing.assert_array_equal(split.mean, whole.mean)  # the replicate means are bit-identical
+        # the within-replicate sums of squares are added step by step: rounding differences only
+        np.testing.assert_allclose(split.std_error, whole.std_error, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(split.dof, whole.dof, rtol=1e-12)
+
+
+_MEMORY_PROBE = r"""
+import json, resource, sys
+from service import capture
+from service.engine.limits import Limits
+
+def vm_gib(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1]) / 2**20
+
+cap_gib, body = float(sys.argv[1]), json.loads(sys.argv[2])
+base = vm_gib("VmSize:")
+resource.setrlimit(resource.RLIMIT_AS, (int((base + cap_gib) * 2**30), resource.RLIM_INFINITY))
+r = capture(body, Limits())
+print(json.dumps({"base_gib": base, "peak_gib": vm_gib("VmPeak:"), "mean": float(r.mean.mean())}))
+"""
+
+
+def _run_capped(body, cap_gib, timeout_s):
+    """Run one capture in a subprocess whose address space is capped at (its size after imports + cap_gib)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run(
+        [sys.executable, "-c", _MEMORY_PROBE, str(cap_gib), json.dumps(body)],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        env=env,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _thin_lens_body(rows, columns, spp, diffraction=True):
+    return {
+        "scene": {"kind": "checkerboard"},
+        "sensor": {"kind": "ccd", "rows": rows, "columns": columns},
+        "optics": {"kind": "thin_lens", "f_number": 2.8, "diffraction": diffraction, "scene_distance_m": 2},
+        "shutter": {"open_s": 0.01, "line_delay_s": 0.001},
+        "output_quantity": "dn",
+        "sampling": {"samples_per_pixel": spp, "planner": False},
+    }
+
+
+def test_high_spp_capture_runs_under_a_memory_cap():
+    # 1024 photosites × 4096 spp through a thin lens with diffraction: before, one tile held all of it
+    # (+1.06 GiB of address space at 2 workers); now tiles of 2¹⁹ samples need ~0.4 GiB (~250 B per sample)
+    r = _run_capped(_thin_lens_body(32, 32, 4096), cap_gib=0.75, timeout_s=300)
+    assert r["peak_gib"] - r["base_gib"] < 0.75 and r["mean"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "body",
+    [
+        _thin_lens_body(32, 64, 65536),  # the limit case: 2048 photosites × 65 536 spp = max_samples
+        {  # issue 16's reproducer: 81.9 M samples, 13.5 GiB before
+            "scene": {"kind": "checkerboard"},
+            "sensor": {"kind": "ccd"},
+            "output_quantity": "dn",
+            "shutter": {"open_s": 9.6e-90, "line_delay_s": 0.4538},
+            "optics": {"kind": "thin_lens", "f_number": 2.8, "diffraction": False, "scene_distance_m": 997966256.5},
+            "exposure_s": 1925.78,
+            "sampling": {"samples_per_pixel": 35563, "planner": False},
+        },
+    ],
+    ids=["limit_2048x65536", "issue16_reproducer"],
+)
+def test_worst_captures_at_the_limits_run_under_a_memory_cap(body):
+    r = _run_capped(body, cap_gib=1.0, timeout_s=1800)
+    assert r["peak_gib"] - r["base_gib"] < 1.0
+
+
+def test_split_photosites_keep_the_canonical_ray_numbering_of_3d_scenes():
+    # rays are batched by their canonical id (photosite·n + replicate·m + sample): a photosite split into
+    # steps of two replicates (tile_samples 8 < 16 spp) must give the same Mitsuba paths, hence the same means
+    pytest.importorskip("mitsuba")
+    body = {
+        "scene": {"kind": "mitsuba", "builtin": "cornell_box"},
+        "camera": {"origin": [0, 0, 3.9], "target": [0, 0, 0], "up": [0, 1, 0]},
+        "sensor": {"kind": "ccd", "rows": 5, "columns": 5, "pitch_m": 5e-6},
+        "optics": {"kind": "pinhole", "focal_length_m": 3.4e-5, "f_number": 8},
+        "sampling": {"samples_per_pixel": 16, "seed": 1},
+    }
+    a = engine.capture(body, Limits(tile_samples=1 << 22, workers=1))
+    b = engine.capture(body, Limits(tile_samples=8, workers=2))
+    np.testing.assert_array_equal(a.mean, b.mean)
+    np.testing.assert_allclose(a.std_error, b.std_error, rtol=1e-12)
+    assert b.plan["renderer"]["mitsuba_calls"] > a.plan["renderer"]["mitsuba_calls"]

@@ -29,9 +29,15 @@ def test_tiles_anywhere_give_the_same_samples(name):
     assert not np.array_equal(whole[:BLOCK], other_seed)
 
 
-def test_block_draw_requires_block_alignment():
+@pytest.mark.parametrize("kind", ["random", "uint32"])
+def test_block_draw_anywhere_equals_the_whole_blocks_draw(kind):
+    # tiles may start inside a block (the stream jumps ahead) and draw a sub-range of replicates (rows)
+    whole = block_draw(0, 2100, (4, 3, 1), 5, 2, kind)
+    np.testing.assert_array_equal(block_draw(3, 10, (4, 3, 1), 5, 2, kind), whole[3:13])
+    np.testing.assert_array_equal(block_draw(1020, 9, (4, 3, 1), 5, 2, kind), whole[1020:1029])
+    np.testing.assert_array_equal(block_draw(2047, 3, (4, 3, 1), 5, 2, kind, rows=(1, 3)), whole[2047:2050, 1:3])
     with pytest.raises(ValueError):
-        block_draw(3, 10, (2,), 0, 0)
+        block_draw(0, 1, (4, 3, 1), 5, 2, kind, rows=(3, 5))
 
 
 @pytest.mark.parametrize("m", [16, 12, 5])

@@ -639,9 +639,11 @@ def make_ray_integrand(
     aperture = photosites.aperture
     offsets = np.arange(RAY_WAVELENGTHS) / RAY_WAVELENGTHS
 
-    def f(idx: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def f(idx: np.ndarray, u: np.ndarray, replicate_offset: int = 0, replicates: int | None = None) -> np.ndarray:
+        # ``replicate_offset``/``replicates``: u holds replicates offset .. offset + R − 1 of ``replicates``
+        # (the integrator's split of a photosite's samples over several steps); the ray numbering is canonical
         k, R, m = u.shape[:3]
-        n = R * m
+        n = (R if replicates is None else int(replicates)) * m
         xc, yc = photosites.centres_at(idx)
         cls = photosites.class_at(idx)
         ua = u[..., plan.columns["area"]]
@@ -663,7 +665,7 @@ def make_ray_integrand(
         o, d = scene.camera.to_world(o, d)
         ids = (
             idx.astype(np.uint64)[:, None, None] * np.uint64(n)
-            + (np.arange(R, dtype=np.uint64) * np.uint64(m))[None, :, None]
+            + (np.arange(replicate_offset, replicate_offset + R, dtype=np.uint64) * np.uint64(m))[None, :, None]
             + np.arange(m, dtype=np.uint64)[None, None, :]
         )
         L = scene.ray_radiance(

@@ -12,10 +12,13 @@ photosite's neighbourhood so that it is calibrated across discontinuities too (s
 :mod:`service.engine.imaging`)
 maps u to a point on the photosite aperture, a point on the pupil, a time and a
 wavelength, evaluates the scene and applies the weights; the integrator knows none of
-that.  Photosites are processed in tiles of a bounded number of samples, so memory
-stays bounded whatever the sensor size, and tiles run on a small thread pool (numpy
-releases the GIL inside its kernels).  Tiles start on sampler block boundaries, so
-results do not depend on the tiling or on the number of threads.
+that.  Samples are drawn and evaluated in tiles of at most ``tile_samples`` samples (or one replicate,
+if larger), whatever the split between photosites and samples: a tile is as many photosites as fit, and a
+photosite whose samples do not fit is split over steps of whole replicates whose moments are merged exactly
+(:func:`tile_photosites`, :func:`replicates_per_step`), so memory per worker stays bounded whatever the
+sensor size and samples per pixel.  Tiles run on a small thread pool (numpy releases the GIL inside its
+kernels).  The sampler's streams are counter-keyed per block of photosites and jump ahead to a tile's first
+photosite or replicate, so results do not depend on the tiling or on the number of threads.
 
 Adaptive sampling: with ``target_rel_error`` the integrator runs rounds of n samples
 (each round independent, from its own seed stream) and keeps sampling only the
@@ -35,6 +38,7 @@ Owen, A. B. (2013). *Monte Carlo Theory, Methods and Examples*. https://artowen.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -45,7 +49,15 @@ from service.engine.pooling import GridNeighbourSum, NeighbourSum
 from service.engine.protocols import Integrand, Photosites, Sampler, Scene
 from service.engine.samplers import BLOCK
 
-__all__ = ["Estimate", "aperture_integrand", "integrate", "integrate_function", "pooled_error", "tile_photosites"]
+__all__ = [
+    "Estimate",
+    "aperture_integrand",
+    "integrate",
+    "integrate_function",
+    "pooled_error",
+    "replicates_per_step",
+    "tile_photosites",
+]
 
 
 @dataclass
@@ -78,9 +90,24 @@ class Estimate:
 
 
 def tile_photosites(samples_per_photosite: int, tile_samples: int) -> int:
-    """Photosites per tile: a multiple of the sampler block holding about ``tile_samples`` samples."""
+    """Photosites per tile: as many as hold ``tile_samples`` samples (at least one) — a multiple of the
+    sampler block where a block fits, so its draws come from one stream without a jump ahead."""
     per = max(1, tile_samples // max(1, samples_per_photosite))
-    return max(BLOCK, (per // BLOCK) * BLOCK)
+    return (per // BLOCK) * BLOCK if per >= BLOCK else per
+
+
+def replicates_per_step(per_replicate: int, replicates: int, tile_samples: int) -> int:
+    """Replicates of one photosite drawn and evaluated at once: all R where the photosite's n samples fit in
+    ``tile_samples``, else as many whole replicates as fit (at least one), so that a step never holds more
+    than max(tile_samples, per_replicate) samples."""
+    return max(1, min(int(replicates), tile_samples // max(1, per_replicate)))
+
+
+def _accepts_replicate_offset(integrand: Integrand) -> bool:
+    try:
+        return "replicate_offset" in inspect.signature(integrand).parameters
+    except (TypeError, ValueError):  # builtins without a signature
+        return False
 
 
 def _round_seed(seed: int, rnd: int) -> int:
@@ -122,7 +149,8 @@ def integrate_function(
     seed : int
     channels : int
     tile_samples, workers : int
-        Memory bound (samples per tile, about 100 bytes each) and threads.
+        Memory bound (most samples one worker holds at once, or one replicate if larger; about 250 bytes each
+        for the heaviest integrand) and threads.
     target_rel_error : float, optional
         Adaptive stopping: a photosite stops once std_error ≤ target × max(|mean|, rel_floor).
     max_rounds : int
@@ -165,6 +193,8 @@ def integrate_function(
     C = int(channels)
     shape = (count,) if C == 1 else (count, C)
     tile = tile_photosites(n, tile_samples)
+    step = replicates_per_step(m, R, tile_samples)  # < R only where one photosite's n samples exceed a tile
+    offset_aware = step < R and _accepts_replicate_offset(integrand)
     rounds = max(1, int(max_rounds)) if target_rel_error else 1
     acc = _Moments(count, shape, m)
     active = np.ones(count, dtype=bool)
@@ -177,6 +207,9 @@ def integrate_function(
             act = active[first : first + cnt]
             if not act.any():
                 return
+            if step < R:  # tile = one photosite: its replicates in steps, merged exactly at the end
+                _split_photosite(first, rseed)
+                return
             if dims > 0:
                 u = sampler.samples(first, cnt, m, R, dims, rseed)
             else:
@@ -188,6 +221,31 @@ def integrate_function(
                 idx = idx[act]
             vals = integrand(idx, u)
             acc.add(slice(first, first + cnt) if dense else idx, vals)
+
+        def _split_photosite(first: int, rseed: int) -> None:
+            idx = np.array([first], dtype=np.int64)
+            rep = np.empty((1, R) + shape[1:])
+            ssw = np.zeros((1,) + shape[1:]) if m > 1 else None
+            shift: np.ndarray | None = None
+            for r0 in range(0, R, step):
+                r1 = min(R, r0 + step)
+                if dims > 0:
+                    u = sampler.samples(first, 1, m, R, dims, rseed, replicate_range=(r0, r1))
+                else:
+                    u = np.zeros((1, r1 - r0, m, 0))
+                if offset_aware:
+                    vals = integrand(idx, u, replicate_offset=r0, replicates=R)  # type: ignore[call-arg]
+                else:
+                    vals = integrand(idx, u)
+                if shift is None:
+                    shift = acc.shift_for(slice(first, first + 1), vals)
+                part, pssw = acc.replicate_sums(vals, shift)
+                rep[:, r0:r1] = part
+                if ssw is not None and pssw is not None:
+                    ssw += pssw
+                del u, vals
+            assert shift is not None
+            acc.merge(slice(first, first + 1), shift, rep, ssw)
 
         starts = range(0, count, tile)
         if workers > 1 and count > tile:
@@ -237,30 +295,52 @@ class _Moments:
         self.ssw: np.ndarray | None = np.zeros(shape) if m > 1 else None
 
     def add(self, where: slice | np.ndarray, vals: np.ndarray) -> None:
-        # sums by einsum: numpy's mean over a short axis (R = 4) is several times slower
-        k0 = self.k[where]
-        first = not k0.any()
-        shift = vals[:, 0, 0].copy() if first else self.shift[where]
-        if first:
+        """Merge a batch of R complete replicates (vals (k, R, m[, C])) of the photosites ``where``."""
+        shift = self.shift_for(where, vals)
+        rep, bssw = self.replicate_sums(vals, shift)
+        self.merge(where, shift, rep, bssw)
+
+    def shift_for(self, where: slice | np.ndarray, vals: np.ndarray) -> np.ndarray:
+        """The photosites' shift: their first sample value (set now if they have none yet)."""
+        if not self.k[where].any():
+            shift: np.ndarray = vals[:, 0, 0].copy()
             self.shift[where] = shift
+            return shift
+        stored: np.ndarray = self.shift[where]
+        return stored
+
+    def replicate_sums(self, vals: np.ndarray, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """(replicate means relative to ``shift`` (k, R[, C]), Σ of squares about them (k[, C]) or None for m = 1).
+
+        Each replicate mean depends only on its own m values, so the means of a photosite whose replicates
+        come in several steps are bit for bit those of one step; the within sums are added step by step."""
+        # sums by einsum: numpy's mean over a short axis (R = 4) is several times slower
         d = vals - (shift[:, None, None] if vals.ndim == 3 else shift[:, None, None, :])
-        R, m = vals.shape[1], vals.shape[2]
+        m = vals.shape[2]
         if m > 1:
             rep = np.einsum("krm...->kr...", d)
             rep *= 1.0 / m  # replicate means, relative to shift
+            d -= rep[:, :, None]
+            bssw: np.ndarray | None = np.einsum("krm...,krm...->k...", d, d)
         else:
             rep = d[:, :, 0]
+            bssw = None
+        return rep, bssw
+
+    def merge(self, where: slice | np.ndarray, shift: np.ndarray, rep: np.ndarray, bssw: np.ndarray | None) -> None:
+        """Merge R replicate means ``rep`` (relative to ``shift``, the photosites' stored shift) and their within
+        sum of squares into the running moments (Chan, Golub & LeVeque's pairwise update)."""
+        k0 = self.k[where]
+        first = not k0.any()
+        R = rep.shape[1]
         bmean = np.einsum("kr...->k...", rep)
         bmean *= 1.0 / R
         c = rep - bmean[:, None]
         bm2 = np.einsum("kr...,kr...->k...", c, c)
-        if m > 1:
-            d -= rep[:, :, None]
-            bssw = np.einsum("krm...,krm...->k...", d, d)
         if first:
             self.dmean[where] = bmean
             self.m2[where] = bm2
-            if self.ssw is not None:
+            if self.ssw is not None and bssw is not None:
                 self.ssw[where] = bssw
         else:
             kk = k0 if rep.ndim == 2 else k0[:, None]
@@ -268,7 +348,7 @@ class _Moments:
             tot = kk + R
             self.dmean[where] += delta * (R / tot)
             self.m2[where] += bm2 + delta * delta * (kk * R / tot)
-            if self.ssw is not None:
+            if self.ssw is not None and bssw is not None:
                 self.ssw[where] += bssw
         self.k[where] += R
 

@@ -44,7 +44,11 @@ class Limits(BaseModel):
     tile_samples: int = Field(
         2**19,
         ge=1,
-        description="Samples processed per integration tile; bounds working memory (about 48 bytes per sample).",
+        description=(
+            "Most Monte Carlo samples one worker draws and evaluates at once (a photosite's samples are split over "
+            "several steps if needed), so working memory per worker is bounded by about 250 bytes × "
+            "max(tile_samples, samples per replicate)."
+        ),
     )
     workers: int = Field(2, ge=1, description="Threads the integrator runs tiles on.")
     compiled_kernels: bool = Field(

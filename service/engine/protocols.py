@@ -209,8 +209,18 @@ class Sampler(Protocol):
         """Replicates used for n samples per photosite when the request does not say."""
         ...
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
-        """u ∈ [0, 1)^dims of shape (count, replicates, per_replicate, dims) for photosites first .. first+count−1."""
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
+        """u ∈ [0, 1)^dims of shape (count, replicates, per_replicate, dims) for photosites first .. first+count−1
+        (any ``first``); with ``replicate_range`` = (r0, r1) only replicates r0..r1−1, exactly ``[:, r0:r1]``."""
         ...
 
 

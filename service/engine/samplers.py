@@ -104,34 +104,55 @@ BLOCK = 1024
 SAMPLER_NAMES = ("grid", "random", "jittered", "poisson_disk", "sobol", "halton", "owen_sobol", "multijittered")
 
 
-def _block_rng(seed: int, stream: int, block: int) -> np.random.Generator:
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), int(stream), int(block)])))
-
-
 def block_draw(
-    first: int, count: int, shape: tuple[int, ...], seed: int, stream: int, kind: str = "random"
+    first: int,
+    count: int,
+    shape: tuple[int, ...],
+    seed: int,
+    stream: int,
+    kind: str = "random",
+    rows: tuple[int, int] | None = None,
 ) -> np.ndarray:
     """Per-photosite random draws of ``shape`` for photosites first..first+count-1.
 
-    ``kind`` is ``"random"`` (uniform [0, 1) float64) or ``"uint32"``.  ``first`` must be a
-    multiple of :data:`BLOCK`.
+    ``kind`` is ``"random"`` (uniform [0, 1) float64) or ``"uint32"``.  Each block of :data:`BLOCK`
+    photosites has its own counter-based PCG64 stream, keyed by (seed, stream, block), which fills the
+    block's photosites one after the other in C order.  Any ``first`` and ``count`` give the same values as
+    the whole block: a tile that starts inside a block jumps ahead in the stream (PCG64's ``advance``,
+    O(log n)) instead of drawing the skipped values.  ``rows`` = (r0, r1) draws only rows r0..r1−1 of the
+    leading axis of ``shape`` (the replicates) of every photosite: the result is ``[:, r0:r1]`` of the full
+    draw, at its cost in memory.
     """
-    if first % BLOCK:
-        raise ValueError("tiles must start on a block boundary")
     shape = tuple(shape)
-    if kind == "random":
-        out = np.empty((count,) + shape)
-    else:
-        out = np.empty((count,) + shape, dtype=np.uint32)
-    b = first // BLOCK
-    for start in range(0, count, BLOCK):
-        n = min(BLOCK, count - start)
-        rng = _block_rng(seed, stream, b)
+    per = math.prod(shape)
+    r0, r1 = (0, shape[0]) if rows is None else (int(rows[0]), int(rows[1]))
+    if not 0 <= r0 <= r1 <= shape[0]:
+        raise ValueError("rows must lie within the leading axis")
+    whole = r0 == 0 and r1 == shape[0]
+    row = math.prod(shape[1:])
+    sub = (r1 - r0,) + shape[1:]
+    out = np.empty((count,) + sub, dtype=np.float64 if kind == "random" else np.uint32)
+    flat = out.reshape(count, -1)
+    p, stop = int(first), int(first) + int(count)
+    while p < stop:
+        b, q = divmod(p, BLOCK)
+        n = min(BLOCK - q, stop - p) if whole else 1  # photosites drawn from this block in one go
+        offset = q * per + r0 * row  # values of the block's stream before this draw
+        dst = flat[p - first : p - first + n].reshape(-1)
+        bits = np.random.PCG64(np.random.SeedSequence([int(seed), int(stream), int(b)]))  # the block's stream
+        rng = np.random.Generator(bits)
         if kind == "random":
-            rng.random(out=out[start : start + n])
+            if offset:
+                bits.advance(offset)  # one 64-bit step per double
+            rng.random(out=dst)
         else:
-            out[start : start + n] = rng.integers(0, 2**32, size=(n,) + shape, dtype=np.uint32)
-        b += 1
+            # uint32 draws use both halves of each 64-bit step, low first (numpy's buffered next_uint32)
+            if offset // 2:
+                bits.advance(offset // 2)
+            if offset % 2:
+                rng.integers(0, 2**32, size=1, dtype=np.uint32)
+            dst[...] = rng.integers(0, 2**32, size=dst.size, dtype=np.uint32)
+        p += n
     return out
 
 
@@ -152,14 +173,22 @@ def _strata_2d(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pad_dims(
-    u2: np.ndarray, first: int, count: int, replicates: int, m: int, dims: int, seed: int, stream: int
+    u2: np.ndarray,
+    first: int,
+    count: int,
+    replicates: int,
+    m: int,
+    dims: int,
+    seed: int,
+    stream: int,
+    rows: tuple[int, int] | None = None,
 ) -> np.ndarray:
     """Extra dimensions beyond 2: 1-D stratified, randomly permuted per photosite and replicate (pbrt's padding)."""
     if dims <= 2:
         return u2[..., :dims]
     extra = dims - 2
-    jit = block_draw(first, count, (replicates, m, extra), seed, stream + 100)
-    keys = block_draw(first, count, (replicates, m, extra), seed, stream + 200)
+    jit = block_draw(first, count, (replicates, m, extra), seed, stream + 100, rows=rows)
+    keys = block_draw(first, count, (replicates, m, extra), seed, stream + 200, rows=rows)
     perm = np.argsort(keys, axis=2)
     strata = (perm + jit) / m
     return np.concatenate([u2, strata], axis=-1)
@@ -180,8 +209,17 @@ class Sampler:
         return n if n > 1 else 1
 
     def samples(
-        self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
     ) -> np.ndarray:  # pragma: no cover - abstract
+        """u of shape (count, replicates, per_replicate, dims); with ``replicate_range`` = (r0, r1) only
+        replicates r0..r1−1 (exactly ``[:, r0:r1]`` of the full result, drawn without the others)."""
         raise NotImplementedError
 
 
@@ -194,8 +232,17 @@ class RandomSampler(Sampler):
     def default_replicates(self, n: int) -> int:
         return n
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
-        return block_draw(first, count, (replicates, per_replicate, dims), seed, self.stream)
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
+        return block_draw(first, count, (replicates, per_replicate, dims), seed, self.stream, rows=replicate_range)
 
 
 class GridSampler(Sampler):
@@ -215,7 +262,16 @@ class GridSampler(Sampler):
         r = (2 if nx % 2 == 0 else 1) * (2 if ny % 2 == 0 else 1)
         return r
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
         n = per_replicate * replicates
         nx, ny = grid_factors(n)
         i = np.arange(n)
@@ -230,11 +286,12 @@ class GridSampler(Sampler):
             group = i % replicates
         order = np.argsort(group, kind="stable")
         pts = pts[order].reshape(replicates, per_replicate, 2)
-        u2 = np.broadcast_to(pts, (count, replicates, per_replicate, 2))
+        r0, r1 = (0, replicates) if replicate_range is None else replicate_range
+        u2 = np.broadcast_to(pts[r0:r1], (count, r1 - r0, per_replicate, 2))
         if dims <= 2:
             return np.ascontiguousarray(u2[..., :dims])
         extra = (np.arange(per_replicate)[None, :, None] + 0.5) / per_replicate
-        extra = np.broadcast_to(extra, (count, replicates, per_replicate, dims - 2))
+        extra = np.broadcast_to(extra, (count, r1 - r0, per_replicate, dims - 2))
         return np.concatenate([u2, extra], axis=-1)
 
 
@@ -247,13 +304,22 @@ class JitteredSampler(Sampler):
     name = "jittered"
     stream = 3
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
         corners, size = _strata_2d(per_replicate)
-        jit = block_draw(first, count, (replicates, per_replicate, 2), seed, self.stream)
+        jit = block_draw(first, count, (replicates, per_replicate, 2), seed, self.stream, rows=replicate_range)
         jit *= size
         jit += corners
         u2 = jit
-        return _pad_dims(u2, first, count, replicates, per_replicate, dims, seed, self.stream)
+        return _pad_dims(u2, first, count, replicates, per_replicate, dims, seed, self.stream, replicate_range)
 
 
 @lru_cache(maxsize=64)
@@ -300,12 +366,21 @@ class PoissonDiskSampler(Sampler):
     name = "poisson_disk"
     stream = 4
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
         base = periodic_poisson_disk(per_replicate, int(seed) & 0xFFFF)
-        shift = block_draw(first, count, (replicates, 1, 2), seed, self.stream)
+        shift = block_draw(first, count, (replicates, 1, 2), seed, self.stream, rows=replicate_range)
         u2 = base + shift
         u2 -= u2 >= 1.0
-        return _pad_dims(u2, first, count, replicates, per_replicate, dims, seed, self.stream)
+        return _pad_dims(u2, first, count, replicates, per_replicate, dims, seed, self.stream, replicate_range)
 
 
 @lru_cache(maxsize=64)
@@ -325,9 +400,18 @@ class SobolSampler(Sampler):
     name = "sobol"
     stream = 5
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
         base = _sobol_base(per_replicate, dims, int(seed) & 0xFFFFFFFF)
-        shift = block_draw(first, count, (replicates, 1, dims), seed, self.stream, kind="uint32")
+        shift = block_draw(first, count, (replicates, 1, dims), seed, self.stream, kind="uint32", rows=replicate_range)
         bits = np.bitwise_xor(base, shift)
         result: np.ndarray = (bits.astype(np.float64) + 0.5) * (1.0 / 2.0**32)
         return result
@@ -360,9 +444,18 @@ class HaltonSampler(Sampler):
     name = "halton"
     stream = 6
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
         base = _halton_base(per_replicate, dims, int(seed) & 0xFFFFFFFF)
-        shift = block_draw(first, count, (replicates, 1, dims), seed, self.stream)
+        shift = block_draw(first, count, (replicates, 1, dims), seed, self.stream, rows=replicate_range)
         u: np.ndarray = base + shift
         u -= u >= 1.0
         return u
@@ -450,9 +543,18 @@ class OwenSobolSampler(Sampler):
     name = "owen_sobol"
     stream = 7
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
         rev = _sobol_reversed_ints(per_replicate, dims)
-        seeds = block_draw(first, count, (replicates, 1, dims), seed, self.stream, kind="uint32")
+        seeds = block_draw(first, count, (replicates, 1, dims), seed, self.stream, kind="uint32", rows=replicate_range)
         bits = reverse_bits32(laine_karras_permutation(rev, seeds))
         return (bits.astype(np.float64) + 0.5) * (1.0 / 2.0**32)
 
@@ -494,13 +596,22 @@ class MultiJitteredSampler(Sampler):
     name = "multijittered"
     stream = 8
 
-    def samples(self, first: int, count: int, per_replicate: int, replicates: int, dims: int, seed: int) -> np.ndarray:
+    def samples(
+        self,
+        first: int,
+        count: int,
+        per_replicate: int,
+        replicates: int,
+        dims: int,
+        seed: int,
+        replicate_range: tuple[int, int] | None = None,
+    ) -> np.ndarray:
         nx, ny = grid_factors(per_replicate)
-        kx = block_draw(first, count, (replicates, nx), seed, self.stream + 10)
-        ky = block_draw(first, count, (replicates, ny), seed, self.stream + 20)
-        jit = block_draw(first, count, (replicates, per_replicate, 2), seed, self.stream)
+        kx = block_draw(first, count, (replicates, nx), seed, self.stream + 10, rows=replicate_range)
+        ky = block_draw(first, count, (replicates, ny), seed, self.stream + 20, rows=replicate_range)
+        jit = block_draw(first, count, (replicates, per_replicate, 2), seed, self.stream, rows=replicate_range)
         u2 = cmj_points(nx, ny, np.argsort(kx, axis=-1), np.argsort(ky, axis=-1), jit)
-        return _pad_dims(u2, first, count, replicates, per_replicate, dims, seed, self.stream)
+        return _pad_dims(u2, first, count, replicates, per_replicate, dims, seed, self.stream, replicate_range)
 
 
 _SAMPLERS = {
