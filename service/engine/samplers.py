@@ -104,6 +104,15 @@ BLOCK = 1024
 SAMPLER_NAMES = ("grid", "random", "jittered", "poisson_disk", "sobol", "halton", "owen_sobol", "multijittered")
 
 
+def _block_bits(seed: int, stream: int, block: int) -> np.random.PCG64:
+    """The counter-keyed PCG64 stream of one block of photosites, keyed by (seed, stream, block index)."""
+    return np.random.PCG64(np.random.SeedSequence([int(seed), int(stream), int(block)]))
+
+
+def _block_rng(seed: int, stream: int, block: int) -> np.random.Generator:
+    return np.random.Generator(_block_bits(seed, stream, block))
+
+
 def block_draw(
     first: int,
     count: int,
@@ -139,7 +148,7 @@ def block_draw(
         n = min(BLOCK - q, stop - p) if whole else 1  # photosites drawn from this block in one go
         offset = q * per + r0 * row  # values of the block's stream before this draw
         dst = flat[p - first : p - first + n].reshape(-1)
-        bits = np.random.PCG64(np.random.SeedSequence([int(seed), int(stream), int(b)]))  # the block's stream
+        bits = _block_bits(seed, stream, b)
         rng = np.random.Generator(bits)
         if kind == "random":
             if offset:
