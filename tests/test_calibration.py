@@ -31,8 +31,8 @@ RANDOMISED = [n for n in SAMPLER_NAMES if n != "grid"]
 PITCH = 5e-6
 
 
-def _edge_case(rows=64, columns=16):
-    angle, contrast, centre = 5.0, 0.5, (3e-7, -2e-7)
+def _edge_case(rows=64, columns=16, angle=5.0, centre=(3e-7, -2e-7)):
+    contrast = 0.5
     scene = {
         "kind": "slanted_edge",
         "angle_deg": angle,
@@ -47,11 +47,11 @@ def _edge_case(rows=64, columns=16):
     return scene, rows, columns, (low + (high - low) * f).reshape(rows, columns), low, high
 
 
-def _checker_case(rows=12, columns=12):
-    square, low, high = 3.7e-6, 0.25, 4.0
-    scene = {"kind": "checkerboard", "square_m": square, "low": low, "high": high}
+def _checker_case(rows=12, columns=12, square=3.7e-6, phase=(0.0, 0.0)):
+    low, high = 0.25, 4.0
+    scene = {"kind": "checkerboard", "square_m": square, "low": low, "high": high, "phase_m": list(phase)}
     x0, x1, y0, y1 = pixel_boxes(rows, columns, PITCH)
-    exact = checkerboard_box_mean(square, low, high, x0, x1, y0, y1).reshape(rows, columns)
+    exact = checkerboard_box_mean(square, low, high, x0, x1, y0, y1, phase).reshape(rows, columns)
     return scene, rows, columns, exact, low, high
 
 
@@ -198,3 +198,167 @@ def test_adaptive_sampling_no_longer_stops_on_false_zeros(sampler):
         )
         within.append(np.abs(r.mean - exact)[edge] <= 2 * target * exact[edge])
     assert np.mean(np.concatenate(within)) > 0.86
+
+
+# ---------------------------------------------------------------- more scenes (issue 12: every test scene)
+EDGES = {  # angle, a point on the edge (sub-photosite offsets), sensor
+    "edge 2°": (2.0, (1.1e-6, -0.7e-6), 256, 32),
+    "edge 12°": (12.0, (-1.7e-6, 0.9e-6), 64, 32),
+    "edge 30°": (30.0, (0.4e-6, 2.3e-6), 32, 32),
+    "edge 45°": (45.0, (2.1e-6, -1.3e-6), 32, 32),
+}
+CHECKERS = {"checker 5 µm offset": (5e-6, (1.3e-6, 0.7e-6)), "checker 11 µm offset": (11e-6, (2.0e-6, -3.1e-6))}
+
+
+def _case(name):
+    if name in EDGES:
+        angle, centre, rows, columns = EDGES[name]
+        return _edge_case(rows, columns, angle, centre)
+    square, phase = CHECKERS[name]
+    return _checker_case(24, 24, square, phase)
+
+
+@pytest.mark.parametrize("sampler", ["random", "jittered", "sobol", "owen_sobol"])
+@pytest.mark.parametrize("name", [*EDGES, *CHECKERS])
+def test_std_error_is_calibrated_on_edges_at_several_angles_and_offset_checkerboards(name, sampler):
+    cov2, prom2, cov4, prom4 = _coverage(_case(name), sampler, 16, range(4))
+    assert cov2 == pytest.approx(prom2, abs=0.05), (cov2, prom2)
+    assert cov4 >= prom4 - 0.03, (cov4, prom4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spp", [16, 64, 256])
+@pytest.mark.parametrize("sampler", RANDOMISED)
+@pytest.mark.parametrize("name", [*EDGES, *CHECKERS])
+def test_std_error_is_calibrated_on_every_scene_sampler_and_spp(name, sampler, spp):
+    cov2, prom2, cov4, prom4 = _coverage(_case(name), sampler, spp, range(4))
+    assert cov2 == pytest.approx(prom2, abs=0.05), (cov2, prom2)
+    assert cov4 >= prom4 - 0.03, (cov4, prom4)
+
+
+def _false_zeros(case, sampler, spp, seeds):
+    scene, rows, columns, exact, low, high = case
+    count = 0
+    for seed in seeds:
+        r = engine.capture(
+            {
+                "scene": scene,
+                "sensor": {"kind": "ccd", "rows": rows, "columns": columns, "pitch_m": PITCH, "fill_factor": 1},
+                "sampling": {"sampler": sampler, "samples_per_pixel": spp, "seed": seed, "method": "monte_carlo"},
+                "output_quantity": "filtered_radiance",
+            }
+        )
+        count += int(np.sum((r.std_error == 0) & (np.abs(r.mean - exact) > 1e-12 * high)))
+    return count
+
+
+@pytest.mark.parametrize("sampler", RANDOMISED)
+@pytest.mark.parametrize("name", [*EDGES, *CHECKERS])
+def test_no_false_zeros_in_any_test_scene(name, sampler):
+    """std_error 0 only where the estimate is exact: also where an edge runs so close to the photosite
+    boundaries (2°, over five rows) that no sample of the whole 5 × 5 neighbourhood hit the other side — there
+    the neighbours' different means reveal the edge and the rule of three bounds the error (before: 0.3–0.8 % of
+    the 2° edge photosites at 16 spp had std_error 0 and a non-zero error)."""
+    assert _false_zeros(_case(name), sampler, 16, range(2)) == 0
+
+
+@pytest.mark.parametrize("sampler", ["sobol", "random", "jittered"])
+def test_an_edge_that_every_sample_missed_gets_the_rule_of_three_bound(sampler):
+    # a vertical edge 0.1 nm right of a column boundary: the photosites right of it hold a 0.002 % sliver of the
+    # other side that no sample hits, in every photosite along it; all samples in the neighbourhood agree
+    scene, rows, columns, exact, low, high = _edge_case(32, 8, 0.0, (1e-10, 0.0))
+    r = engine.capture(
+        {
+            "scene": scene,
+            "sensor": {"kind": "ccd", "rows": rows, "columns": columns, "pitch_m": PITCH, "fill_factor": 1},
+            "sampling": {"sampler": sampler, "samples_per_pixel": 16, "seed": 0, "method": "monte_carlo"},
+            "output_quantity": "filtered_radiance",
+        }
+    )
+    sliver = (exact > low) & (exact < high)
+    level = r.mean[sliver][0]
+    assert sliver.sum() == rows and level in (low, high) and np.all(r.mean[sliver] == level)  # all missed it
+    err = np.abs(r.mean - exact)[sliver]
+    se = r.std_error[sliver]
+    assert np.all(se > 0) and np.all(err <= 2 * se)
+    # bounded by the rule of three: ±2 std_error ≈ (3/N)·(the jump seen between neighbouring means)
+    assert np.all(2 * se <= 3 / 16 * (high - low) * 1.01)
+    # far from the edge the neighbourhood's means agree: exact plateaus keep std_error 0
+    assert np.all(r.std_error[:, :2] == 0) and np.all(r.std_error[:, -2:] == 0)
+
+
+CRT_SCENE = {
+    "scene": {
+        "kind": "display",
+        "display": {"kind": "crt", "mask": "shadow_mask", "pitch_m": 4e-5, "mask_pitch_m": 1.3e-5},
+        "image": {"values": [[0, 255, 128], [255, 64, 255], [200, 0, 255]]},
+        "temporal": "frame_average",
+    }
+}
+DEFOCUSED_EDGE = {  # f = 50 mm f/2.8 focused at 1 m, the edge at 0.99 m: a 10 µm blur disk on 5 µm photosites
+    "scene": {"kind": "slanted_edge", "angle_deg": 5.0, "contrast": 0.5, "center_m": [1e-5, 0.0]},
+    "optics": {"kind": "thin_lens", "f_number": 2.8, "focus_distance_m": 1.0, "scene_distance_m": 0.99},
+}
+CORNELL_BOX = {
+    "scene": {"kind": "mitsuba", "builtin": "cornell_box"},
+    "camera": {"origin": [0, 0, 3.9], "target": [0, 0, 0], "up": [0, 1, 0]},
+    "optics": {"kind": "pinhole", "focal_length_m": 4.4e-4, "f_number": 8},
+}
+
+
+_REFERENCES: dict = {}
+
+
+def _referenced_coverage(parts, rows, columns, pitch, sampler, spp, seeds, ref_spp, everywhere=False):
+    """Coverage against a high-spp reference (owen_sobol; its own std_error is ≪ the case's), over the
+    photosites where the reference is not flat; also counts std_error 0 away from the reference."""
+
+    def run(s, n, seed):
+        body = dict(parts)
+        body["sensor"] = {"kind": "ccd", "rows": rows, "columns": columns, "pitch_m": pitch, "fill_factor": 1}
+        body["sampling"] = {"sampler": s, "samples_per_pixel": n, "seed": seed, "method": "monte_carlo"}
+        body["output_quantity"] = "filtered_radiance"
+        return engine.capture(body)
+
+    key = (str(parts), rows, columns, pitch, ref_spp)
+    if key not in _REFERENCES:  # one reference per case, shared by its samplers
+        _REFERENCES[key] = run("owen_sobol", ref_spp, 987654)
+    ref = _REFERENCES[key]
+    lo, hi = float(ref.mean.min()), float(ref.mean.max())
+    mask = np.ones(ref.mean.shape, dtype=bool) if everywhere else (ref.mean > lo + 1e-3 * (hi - lo))
+    mask &= everywhere or (ref.mean < hi - 1e-3 * (hi - lo))
+    hits2, hits4, prom2, prom4, zeros = [], [], [], [], 0
+    for seed in seeds:
+        r = run(sampler, spp, seed)
+        err = np.abs(r.mean - ref.mean)
+        zeros += int(np.sum((r.std_error == 0) & (err > 4 * ref.std_error + 1e-12 * hi)))
+        nu = r.std_error_dof[mask]
+        hits2.append(err[mask] <= 2 * r.std_error[mask])
+        hits4.append(err[mask] <= 4 * r.std_error[mask])
+        prom2.append(2 * stats.t.cdf(2.0, nu) - 1)
+        prom4.append(2 * stats.t.cdf(4.0, nu) - 1)
+    cov = tuple(float(np.mean(np.concatenate(v))) for v in (hits2, prom2, hits4, prom4))
+    return (*cov, zeros)
+
+
+@pytest.mark.parametrize("sampler", ["random", "sobol", "multijittered"])
+@pytest.mark.parametrize("case", ["crt", "defocused_edge"])
+def test_std_error_is_calibrated_on_a_crt_display_scene_and_a_defocused_edge(case, sampler):
+    parts, (rows, columns) = (CRT_SCENE, (16, 16)) if case == "crt" else (DEFOCUSED_EDGE, (12, 24))
+    cov2, prom2, cov4, prom4, zeros = _referenced_coverage(parts, rows, columns, PITCH, sampler, 16, range(4), 4096)
+    assert cov2 == pytest.approx(prom2, abs=0.05), (cov2, prom2)
+    assert cov4 >= prom4 - 0.03, (cov4, prom4)
+    assert zeros == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spp", [16, 64, 256])
+@pytest.mark.parametrize("sampler", RANDOMISED)
+def test_std_error_is_calibrated_on_the_cornell_box(sampler, spp):
+    pytest.importorskip("mitsuba")
+    cov2, prom2, cov4, prom4, zeros = _referenced_coverage(
+        CORNELL_BOX, 24, 24, 1.33e-5, sampler, spp, range(4), 16384, everywhere=True
+    )
+    assert cov2 == pytest.approx(prom2, abs=0.05), (cov2, prom2)
+    assert cov4 >= prom4 - 0.03, (cov4, prom4)
+    assert zeros == 0

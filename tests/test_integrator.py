@@ -394,6 +394,7 @@ def _thin_lens_body(rows, columns, spp, diffraction=True):
         "sensor": {"kind": "ccd", "rows": rows, "columns": columns},
         "optics": {"kind": "thin_lens", "f_number": 2.8, "diffraction": diffraction, "scene_distance_m": 2},
         "shutter": {"open_s": 0.01, "line_delay_s": 0.001},
+        "exposure_s": 0.02,
         "output_quantity": "dn",
         "sampling": {"samples_per_pixel": spp, "planner": False},
     }

@@ -6,7 +6,11 @@ Re-pinned once (issue 12): the sample streams are unchanged, but std_error is no
 and the stable shifted-data accumulation rounds the means differently (≤ 3·10⁻¹⁴ relative).  PNGs unchanged.
 
 Re-pinned for the retina only (issue 12 defect 4): the cone mosaic is now locally hexagonal (conformal annuli
-instead of a radially warped lattice), so the cones' positions, and with them every retina output, changed."""
+instead of a radially warped lattice), so the cones' positions, and with them every retina output, changed.
+
+Re-pinned ccd_edge_dn and display_crt (issue 12, no false zeros): std_error only (JSON and EXR) — photosites whose
+samples varied bring at least their floor to the pooled variance, and a neighbourhood none of whose samples varied
+but whose means differ gets the rule-of-three bound; means and PNGs unchanged."""
 
 from __future__ import annotations
 
@@ -68,8 +72,8 @@ PINNED = {
         "png": "0a0c90f9632cd9955def9a9608028d8850f282f16ab03db69d822dba1e8b5c2a",
     },
     "ccd_edge_dn": {
-        "json": "f6aedd99c8c148f01685482895930a94b883f3d8c1ee30eeddf49e761336fa0b",
-        "exr": "9eeffe98a9e9917d95175a212765a6ac615febf8db4ee2c1a5be6ebddfae3602",
+        "json": "9512cf12eeb7b316cb96a4cc5703172ce261e78406208fd1c3ff08ec1365b62d",
+        "exr": "a170e1b60e82f4846abc601ae16ae819f94c7ab87b43228b339d146f5c7ecf8b",
         "png": "0c8edd72f1eca2ca66e7b8cf5c1f9ea5c84088fe6f05694404f3326183478cb0",
     },
     "retina": {
@@ -78,8 +82,8 @@ PINNED = {
         "png": "682b1f06498edafd184a4c524feb7ddef4bfac86fa9d445d1048afcaf0218187",
     },
     "display_crt": {
-        "json": "2ed429da0323b35e3f8a2c4fbe12b6da62b9962ea34a3997c26aec690f2432c5",
-        "exr": "3f67be2651f217c98550ddb3696482fcb7483b77a80c1349bea0b63d34b043bb",
+        "json": "09d7084c9623ceb2f12e07d274a3331dbf79564ac8b30866a0e5ad5f29c5a6c9",
+        "exr": "c266ac6f6f6df6dc89f9c035bd28d9938705948431f10be3a8212a09b8d5726d",
         "png": "27b003cfc21b88e9e1811eb0557c083aacd53062a459560e821b13763ff19236",
     },
 }

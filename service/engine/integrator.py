@@ -411,7 +411,7 @@ def pooled_error(
         dof = np.empty_like(m2)
         for halo, inner, local in _blocks_of(neighbour_sum, count):
             kb = kk if isinstance(kk, float) else kk[halo]
-            sb, db = _error_block(m2[halo], None if ssw is None else ssw[halo], kb, m, local)
+            sb, db = _error_block(m2[halo], None if ssw is None else ssw[halo], kb, m, local, mean[halo])
             dst = slice(halo.start + inner.start, halo.start + inner.stop)
             se[dst] = sb[inner]
             dof[dst] = db[inner]
@@ -431,7 +431,12 @@ def _blocks_of(neighbour_sum: NeighbourSum, count: int) -> Iterator[tuple[slice,
 
 
 def _error_block(
-    m2: np.ndarray, ssw: np.ndarray | None, kk: float | np.ndarray, m: int, neighbour_sum: NeighbourSum | None
+    m2: np.ndarray,
+    ssw: np.ndarray | None,
+    kk: float | np.ndarray,
+    m: int,
+    neighbour_sum: NeighbourSum | None,
+    mean: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(std_error, dof) of a block of photosites (see :func:`pooled_error`); fresh arrays, inputs untouched."""
     ntot = kk * m
@@ -449,6 +454,10 @@ def _error_block(
             dof[...] = kk - 1.0
             floor = s2
         else:
+            # a photosite whose samples varied brings at least its floor to the pool (S ≥ k·s²/N³, the floor
+            # below in replicate-mean units): where every replicate split an edge the same way (S = 0), its
+            # quiet neighbours would otherwise pool nothing but zeros and report std_error 0
+            np.maximum(S, s2 * (kk / (ntot * ntot * ntot)), out=S)
             wsum = neighbour_sum(s2)
             t = s2 * S
             se = neighbour_sum(t)  # Σ w S, then the pooled S̄, then the variance, then std_error
@@ -476,6 +485,23 @@ def _error_block(
                 np.divide(q, wsum, out=q, where=has)  # s̄²
                 q *= 9.0 / (ntot * ntot)
                 np.minimum(se, q, out=se, where=quiet)
+            # a neighbourhood none of whose samples varied, but whose photosites' means differ (an edge along
+            # photosite boundaries that leaves every photosite only slivers no sample hit): each photosite saw
+            # one level, so by the rule of three the other covers < 3/N of it (95 %) and its error is below
+            # ≈ (3/N)·J, J the RMS difference of the neighbours' means from its own; take that as ±2 std_error
+            if mean is not None and not np.all(has):
+                c = mean.reshape(-1)[0] if mean.size else 0.0
+                dm = mean - c
+                np.square(dm, out=t)
+                sq = neighbour_sum(t)
+                sm = neighbour_sum(dm)
+                cnt = neighbour_sum(np.ones_like(dm))
+                j2 = sq - 2.0 * dm * sm + cnt * dm * dm  # Σ_j (mean_j − mean_i)²
+                j2 /= cnt
+                j2[j2 <= 1e-24 * (sq / cnt)] = 0.0  # rounding of the expansion, not a difference
+                j2 *= 2.25 / (ntot * ntot)
+                np.maximum(se, j2, out=se, where=~has)
+                del sq, sm, cnt, j2
             del q, wsum, has, quiet
             floor = t
             np.copyto(floor, s2)
