@@ -230,3 +230,44 @@ def test_pipeline_refusals_name_the_field():
     with pytest.raises(InputError, match="grey world"):
         fit = fit_colour_correction(_cmf_sensor()[1], "D65", "srgb")
         render(np.zeros((4, 4)), np.zeros((4, 4)), "RGGB", PipelineSpec(white_balance="grey_world"), fit)
+
+
+def test_colorchecker_measured_on_a_rendered_capture_of_the_chart_scene():
+    spec, _ = _cmf_sensor()
+    spec.update(rows=96, columns=144, pitch_m=2e-6)
+    # contact imaging and through a thin lens (chart off centre; patches located by the plan's magnification)
+    # through the lens the relative illumination (cos⁴, ≈ 1 % across this chart) shades the patches against the white
+    # patch the scale comes from: a few tenths of a ΔE
+    for optics, width, centre, tol in (
+        (None, 2.4e-4, (0.0, 0.0), 0.1),
+        (
+            {"kind": "thin_lens", "focal_length_m": 0.004, "f_number": 2, "scene_distance_m": 1},
+            0.06,
+            (0.004, -0.002),
+            1.0,
+        ),
+    ):
+        cap = {
+            "scene": {"kind": "color_checker", "width_m": width, "center_m": list(centre), "illuminant": "D65"},
+            "sensor": spec,
+            "output_quantity": "rendered",
+            "pipeline": {"raw": "electrons"},
+            "sampling": {"samples_per_pixel": 16},
+        }
+        if optics:
+            cap["optics"] = optics
+        b = color_checker({"capture": cap}, Limits()).body
+        # a sensor seeing XYZ renders every patch true: the patches were found where the chart put them
+        assert b["delta_e2000_max"] < tol, (optics, b["delta_e2000_max"])
+    c = TestClient(create_app(limits=Limits()), raise_server_exceptions=False)
+    bad = {"scene": {"kind": "uniform"}, "sensor": {"preset": "imx363", "rows": 16, "columns": 16}}
+    r = c.post("/v1/analysis/color_checker", json={"capture": bad})
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "capture.scene.kind"
+    tiny = {
+        "scene": {"kind": "color_checker", "width_m": 2e-5},
+        "sensor": {"preset": "imx363", "rows": 16, "columns": 16},
+    }
+    r = c.post("/v1/analysis/color_checker", json={"capture": tiny})
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "capture"
+    r = c.post("/v1/analysis/color_checker", json={"capture": tiny, "sensor": {"preset": "imx363"}})
+    assert r.status_code == 422

@@ -116,6 +116,8 @@ def test_viewer_runs_a_capture_in_headless_chromium(server, tmp_path):
             external: list[str] = []
             local = (server, "blob:" + server, "data:")
             page.on("request", lambda r: external.append(r.url) if not r.url.startswith(local) else None)
+            job_posts: list[str] = []
+            page.on("request", lambda r: job_posts.append(r.url) if r.method == "POST" and "/v1/jobs" in r.url else None)
             page.goto(server + "/")
             page.wait_for_function("document.getElementById('status').textContent.startsWith('ready')", timeout=30000)
             page.fill("#sensor-rows", "32")
@@ -148,6 +150,10 @@ def test_viewer_runs_a_capture_in_headless_chromium(server, tmp_path):
             if SCREENSHOT_COPY:
                 shutil.copy(tmp_path / "viewer.png", SCREENSHOT_COPY)
             assert (tmp_path / "viewer.png").stat().st_size > 10000
+            # with the jobs API the capture runs as a job (progress polled), else synchronously
+            jobs = "/v1/jobs" in page.evaluate("() => Object.keys(OPENAPI.paths)")
+            assert bool(job_posts) == jobs
+            assert page.locator("#status").text_content().startswith("done")
             # the retina view
             page.click("nav .tab[data-view=retina]")
             page.click("#retina-form button[type=submit]")

@@ -39,8 +39,16 @@ from service.app import codecs
 from service.app.build import build_ccd
 from service.app.capture import capture
 from service.app.metrics_sfr import EdgeSFR, box_pixel_mtf, slanted_edge_sfr
-from service.app.pipeline import PipelineSpec, chart_data, delta_e_2000, output_to_xyz, render, xyz_to_lab
-from service.app.pipeline_capture import colour_fit_for
+from service.app.pipeline import (
+    PipelineSpec,
+    chart_data,
+    delta_e_2000,
+    output_to_xyz,
+    render,
+    true_chart_xyz,
+    xyz_to_lab,
+)
+from service.app.pipeline_capture import RenderedCaptureResult, colour_fit_for
 from service.app.requests import CaptureRequest
 from service.app.results import CaptureResult
 from service.app.validation import validated
@@ -111,11 +119,19 @@ class SNRRequest(Spec):
 
 
 class ColorCheckerRequest(Spec):
-    """ΔE2000 per ColorChecker patch: the chart under an illuminant captured by a sensor and rendered by a
-    pipeline."""
+    """ΔE2000 per ColorChecker patch: the chart under an illuminant captured by a sensor (each patch a uniform
+    capture, ``sensor``) and rendered by a pipeline; or a rendered capture of a ``color_checker`` scene
+    (``capture``), its patches located from the chart's layout and the optics' magnification."""
 
-    sensor: CCDSensor = Field(description="a CCD with a Bayer colour filter array of classes R, G, B")
-    pipeline: PipelineSpec = Field(default_factory=lambda: PipelineSpec(raw="electrons"))
+    sensor: CCDSensor | None = Field(None, description="a CCD with a Bayer colour filter array of classes R, G, B")
+    capture: CaptureRequest | None = Field(
+        None,
+        description='a capture of a scene of kind "color_checker", rendered (output_quantity "rendered" is set '
+        "if not given); each patch must cover at least 4 × 4 photosites",
+    )
+    pipeline: PipelineSpec = Field(
+        default_factory=lambda: PipelineSpec(raw="electrons"), description="with sensor: the pipeline"
+    )
     white_luminance_cd_m2: float = Field(
         100.0, gt=0.0, le=1e7, description="luminance of the perfect white reflector under the illuminant, cd/m²"
     )
@@ -125,6 +141,8 @@ class ColorCheckerRequest(Spec):
 
     @model_validator(mode="after")
     def _even(self):
+        if (self.sensor is None) == (self.capture is None):
+            raise ValueError("give exactly one of sensor and capture")
         if self.patch_photosites % 2:
             raise ValueError("patch_photosites must be even (the Bayer phase repeats every 2 photosites)")
         return self
@@ -357,6 +375,9 @@ def color_checker(request, limits: Limits) -> ColorCheckerResult:
     """ΔE2000 per ColorChecker patch of a sensor + pipeline (see :class:`ColorCheckerRequest`)."""
     t0 = time.perf_counter()
     req = validated(ColorCheckerRequest, request)
+    if req.capture is not None:
+        return _color_checker_capture(req.capture, limits, t0)
+    assert req.sensor is not None
     colour = colour_science()
     p = req.patch_photosites
     sensor_spec = req.sensor.model_dump(mode="json", exclude={"preset"})
@@ -439,3 +460,75 @@ def color_checker(request, limits: Limits) -> ColorCheckerResult:
     }
     truth8 = np.array([pp["true_srgb_8bit"] for pp in patches], dtype=np.uint8)
     return ColorCheckerResult(body, out.encoded, truth8)
+
+
+def _color_checker_capture(cap: CaptureRequest, limits: Limits, t0: float) -> ColorCheckerResult:
+    """ΔE2000 per patch of a rendered capture of a ``color_checker`` scene."""
+    colour = colour_science()
+    if cap.scene.kind != "color_checker":
+        raise InputError("capture.scene.kind", 'measure a capture of a scene of kind "color_checker"')
+    if cap.output_quantity != "rendered":
+        if "output_quantity" in cap.model_fields_set and cap.pipeline is None:
+            raise InputError("capture.output_quantity", 'the ColorChecker is measured on output_quantity "rendered"')
+        cap = cap.model_copy(update={"output_quantity": "rendered"})
+    res = capture(cap, limits)
+    assert isinstance(res, RenderedCaptureResult)
+    plan_scene = res.plan.get("scene") or {}
+    m = float((res.plan.get("optics") or {}).get("magnification", 1.0)) if cap.optics is not None else 1.0
+    side = float(plan_scene["patch_side_m"]) * m  # on the sensor (the capture is presented upright)
+    cx, cy = (float(v) * m for v in cap.scene.center_m)  # type: ignore[union-attr]
+    pitch = float(res.request["sensor"]["pitch_m"])
+    rows, cols = res.shape
+    half = side / pitch / 4.0  # the central half of each patch, in photosites
+    if half < 2.0:
+        raise InputError("capture", f"each patch covers {side / pitch:.1f} photosites; it needs at least 8 × 8")
+    to_xyz = output_to_xyz({"srgb": "sRGB", "display_p3": "Display P3", "xyz": None}[res.output])
+    rendered = np.empty((24, 3))
+    for i in range(24):
+        r, c = divmod(i, 6)
+        col = (cx + (c - 2.5) * side) / pitch + (cols - 1) / 2
+        row = (rows - 1) / 2 - (cy + (1.5 - r) * side) / pitch
+        r0, r1 = int(np.ceil(row - half)), int(np.floor(row + half)) + 1
+        c0, c1 = int(np.ceil(col - half)), int(np.floor(col + half)) + 1
+        if r0 < 0 or c0 < 0 or r1 > rows or c1 > cols:
+            raise InputError("capture", f"patch {i} ({plan_scene['patches'][i]}) is not on the sensor")
+        rendered[i] = res.mean[r0:r1, c0:c1].reshape(-1, 3).mean(0) @ to_xyz.T
+    wl, e, refl, names = chart_data(str(plan_scene["illuminant"]), str(plan_scene["reflectances"]), "capture.scene")
+    target, white = true_chart_xyz(wl, e, refl, res.output)
+    scale = target[18, 1] / rendered[18, 1] if rendered[18, 1] > 0 else 1.0  # the white patch's Y made true
+    rendered = rendered * scale
+    lab_r, lab_t = xyz_to_lab(rendered, white), xyz_to_lab(target, white)
+    de = delta_e_2000(lab_r, lab_t)
+    to_srgb = np.linalg.inv(output_to_xyz("sRGB"))
+    enc = lambda v: np.round(np.asarray(colour.cctf_encoding(np.clip(v, 0, 1), function="sRGB")) * 255)  # noqa: E731
+    patches = [
+        {
+            "index": i,
+            "name": names[i],
+            "delta_e2000": float(de[i]),
+            "true_xyz": target[i].tolist(),
+            "rendered_xyz": rendered[i].tolist(),
+            "true_lab": lab_t[i].tolist(),
+            "rendered_lab": lab_r[i].tolist(),
+            "true_srgb_8bit": enc(target[i] @ to_srgb.T).astype(int).tolist(),
+            "rendered_srgb_8bit": enc(rendered[i] @ to_srgb.T).astype(int).tolist(),
+        }
+        for i in range(24)
+    ]
+    body = {
+        "chart": f"{plan_scene['reflectances']} (the capture's color_checker scene), 4 × 6 patches in chart order",
+        "illuminant": plan_scene["illuminant"],
+        "white_luminance_cd_m2": plan_scene.get("white_patch_luminance_cd_m2"),
+        "delta_e2000_mean": float(de.mean()),
+        "delta_e2000_median": float(np.median(de)),
+        "delta_e2000_max": float(de.max()),
+        "patches": patches,
+        "pipeline": res.plan["pipeline"],
+        "truth": "each patch's CIE 1931 XYZ under the scene's illuminant (perfect reflector Y = 1), CAT02-adapted to "
+        "the output white; rendered colour = mean of the central half of the patch on the sensor, scaled so the "
+        "white patch (19) has its true Y; ΔE2000 in CIELAB relative to the output white",
+        "exposure_scale": float(scale),
+        "timing_s": time.perf_counter() - t0,
+    }
+    truth8 = np.array([pp["true_srgb_8bit"] for pp in patches], dtype=np.uint8)
+    return ColorCheckerResult(body, res.encoded, truth8)

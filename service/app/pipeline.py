@@ -63,6 +63,7 @@ __all__ = [
     "fit_colour_correction",
     "output_to_xyz",
     "render",
+    "true_chart_xyz",
     "xyz_to_lab",
 ]
 
@@ -137,16 +138,17 @@ def _linear(sd: Any, wl: np.ndarray) -> np.ndarray:
     return np.interp(wl, np.asarray(sd.wavelengths, dtype=np.float64), np.asarray(sd.values, dtype=np.float64))
 
 
-def chart_data(illuminant: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+def chart_data(
+    illuminant: str, reflectances: str = COLORCHECKER, field: str = "pipeline.illuminant"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
     """Wavelengths (nm, every 1 nm from 380 to 780), the illuminant's relative SPD on them, the 24 reflectances
-    (24, n) of the ColorChecker and the patch names, in chart order: colour-science's data joined linearly, so
-    that sums over the 1 nm grid are the integrals the capture computes of the same tables."""
+    (24, n) of the ColorChecker (colour-science set ``reflectances``) and the patch names, in chart order:
+    colour-science's data joined linearly, so that sums over the 1 nm grid are the integrals the capture computes
+    of the same tables."""
     colour = colour_science()
     if illuminant not in colour.SDS_ILLUMINANTS:
-        raise InputError(
-            "pipeline.illuminant", f"unknown illuminant {illuminant!r}; use a colour-science name: D65, A, FL2…"
-        )
-    sds = colour.SDS_COLOURCHECKERS[COLORCHECKER]
+        raise InputError(field, f"unknown illuminant {illuminant!r}; use a colour-science name: D65, A, FL2…")
+    sds = colour.SDS_COLOURCHECKERS[reflectances]
     wl = np.arange(380.0, 781.0, 1.0)
     refl = np.array([_linear(sd, wl) for sd in sds.values()])
     return wl, _linear(colour.SDS_ILLUMINANTS[illuminant], wl), refl, list(sds.keys())
@@ -221,26 +223,32 @@ class ColourFit:
         }
 
 
+def true_chart_xyz(wl: np.ndarray, e: np.ndarray, refl: np.ndarray, output: str) -> tuple[np.ndarray, np.ndarray]:
+    """The patches' true colours: CIE 1931 XYZ of ρ·E (perfect reflector Y = 1) CAT02-adapted to the output's
+    white, and that white's XYZ."""
+    colour = colour_science()
+    xyz_w_ill = _xyz(wl, e[None, :])[0]
+    xyz = _xyz(wl, refl * e) / xyz_w_ill[1]
+    white = _white_xyz(OUTPUT_SPACES[output], xyz_w_ill)
+    target = np.asarray(
+        colour.chromatic_adaptation(xyz, xyz_w_ill / xyz_w_ill[1], white, method="Von Kries", transform=_CAT),
+        dtype=np.float64,
+    )
+    return target, white
+
+
 def fit_colour_correction(qe: list[Spectrum], illuminant: str, output: str) -> ColourFit:
     """Least-squares 3 × 3 matrix, white-balanced camera RGB → XYZ, on the ColorChecker under ``illuminant``.
 
     ``qe`` are the η curves of the classes R, G, B (in that order), electrons per photon."""
-    colour = colour_science()
     wl, e, refl, names = chart_data(illuminant)
-    space = OUTPUT_SPACES[output]
     radiance = refl * e
     cam_white = camera_responses(qe, wl, e[None, :])[0]
     if not np.all(cam_white > 0):
         raise InputError("sensor.qe_curves", "a colour class has no response to the illuminant: no white balance")
     gains = cam_white[1] / cam_white
     cam = camera_responses(qe, wl, radiance) * gains / cam_white[1]
-    xyz_w_ill = _xyz(wl, e[None, :])[0]
-    xyz = _xyz(wl, radiance) / xyz_w_ill[1]
-    white = _white_xyz(space, xyz_w_ill)
-    target = np.asarray(
-        colour.chromatic_adaptation(xyz, xyz_w_ill / xyz_w_ill[1], white, method="Von Kries", transform=_CAT),
-        dtype=np.float64,
-    )
+    target, white = true_chart_xyz(wl, e, refl, output)
     mt, *_ = np.linalg.lstsq(cam, target, rcond=None)
     fitted = cam @ mt
     de = delta_e_2000(xyz_to_lab(fitted, white), xyz_to_lab(target, white))
