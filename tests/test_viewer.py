@@ -117,7 +117,9 @@ def test_viewer_runs_a_capture_in_headless_chromium(server, tmp_path):
             local = (server, "blob:" + server, "data:")
             page.on("request", lambda r: external.append(r.url) if not r.url.startswith(local) else None)
             job_posts: list[str] = []
-            page.on("request", lambda r: job_posts.append(r.url) if r.method == "POST" and "/v1/jobs" in r.url else None)
+            page.on(
+                "request", lambda r: job_posts.append(r.url) if r.method == "POST" and "/v1/jobs" in r.url else None
+            )
             page.goto(server + "/")
             page.wait_for_function("document.getElementById('status').textContent.startsWith('ready')", timeout=30000)
             page.fill("#sensor-rows", "32")
