@@ -19,7 +19,8 @@ from service.engine.limits import Limits
 
 def test_submit_poll_fetch_byte_identical(make_jobs_app, assert_problem):
     client, _ = make_jobs_app()
-    r = client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE})
+    body = capture(rows=640, columns=640)  # 6.5 M samples: split into tile tasks (more than 8 tiles' worth)
+    r = client.post("/v1/jobs", json={"kind": "capture", "request": body})
     assert r.status_code == 202, r.text
     job = r.json()
     assert r.headers["location"] == f"/v1/jobs/{job['id']}"
@@ -27,8 +28,8 @@ def test_submit_poll_fetch_byte_identical(make_jobs_app, assert_problem):
     done = wait_for(client, job["id"])
     assert done["state"] == "succeeded", done
     p = done["progress"]
-    assert p["fraction"] == 1.0 and p["tiles_done"] == p["tiles"] >= 1
-    assert p["samples_done"] == 64 * 64 * 16
+    assert p["fraction"] == 1.0 and p["tiles_done"] == p["tiles"] > 8
+    assert p["samples_done"] == 640 * 640 * 16
     assert done["plan"]["samples_per_pixel"] == 16 and done["timings_s"]["job_s"] > 0
     assert done["result"]["status"] == "stored" and len(done["result"]["sha256"]) == 64
     assert done["started_s"] >= done["created_s"] and done["finished_s"] >= done["started_s"]
@@ -36,12 +37,15 @@ def test_submit_poll_fetch_byte_identical(make_jobs_app, assert_problem):
     for fmt in ("exr", "png"):
         mine = client.get(f"/v1/jobs/{job['id']}/result?format={fmt}")
         assert mine.status_code == 200 and mine.headers["content-type"].startswith("image/")
-        assert mine.content == client.post(f"/v1/captures?format={fmt}", json=CAPTURE).content, fmt
-    mine = client.get(f"/v1/jobs/{job['id']}/result").json()
+        assert mine.content == client.post(f"/v1/captures?format={fmt}", json=body).content, fmt
+    # a small capture runs whole on one worker: the same bytes too
+    small = wait_for(client, client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE}).json()["id"])
+    assert small["state"] == "succeeded" and small["progress"]["fraction"] == 1.0 and "tiles" not in small["progress"]
+    mine = client.get(f"/v1/jobs/{small['id']}/result").json()
     sync = client.post("/v1/captures", json=CAPTURE).json()
     assert without_timing(mine) == without_timing(sync)
-    assert done["summary"]["mean"] == np_mean(sync["mean"])
-    assert done["summary"]["estimated_rmse"] == sync["estimated_rmse"]
+    assert small["summary"]["mean"] == np_mean(sync["mean"])
+    assert small["summary"]["estimated_rmse"] == sync["estimated_rmse"]
 
 
 def np_mean(rows):
@@ -258,18 +262,18 @@ def test_retention_by_bytes_and_age(make_jobs_app):
         client.post("/v1/jobs", json={"kind": "capture", "request": capture(rows=12 + i)}).json()["id"]
         for i in range(3)
     ]
-    views = [wait_for(client, i) for i in ids]
-    sizes = [v["result"]["bytes"] for v in views]
-    object.__setattr__(jobs.settings, "retention_max_bytes", sizes[1] + sizes[2])
+    views = sorted((wait_for(client, i) for i in ids), key=lambda v: v["finished_s"])
+    oldest, *newer = [v["id"] for v in views]
+    object.__setattr__(jobs.settings, "retention_max_bytes", sum(v["result"]["bytes"] for v in views[1:]))
     assert jobs.apply_retention() == {"deleted": 0, "evicted": 1}
-    assert client.get(f"/v1/jobs/{ids[0]}").json()["result"]["status"] == "evicted"  # the oldest went first
-    assert client.get(f"/v1/jobs/{ids[0]}/result").status_code == 410
-    assert client.get(f"/v1/jobs/{ids[2]}/result").status_code == 200
-    assert jobs.results.names() == {ids[1], ids[2]}
+    assert client.get(f"/v1/jobs/{oldest}").json()["result"]["status"] == "evicted"  # the oldest went first
+    assert client.get(f"/v1/jobs/{oldest}/result").status_code == 410
+    assert client.get(f"/v1/jobs/{newer[1]}/result").status_code == 200
+    assert jobs.results.names() == set(newer)
     object.__setattr__(jobs.settings, "retention_age_s", 1e-3)
     time.sleep(0.01)
     assert jobs.apply_retention()["deleted"] == 3
-    assert client.get(f"/v1/jobs/{ids[2]}").status_code == 404 and jobs.results.names() == set()
+    assert client.get(f"/v1/jobs/{newer[1]}").status_code == 404 and jobs.results.names() == set()
 
 
 def test_records_survive_a_crash(make_jobs_app, tmp_path):

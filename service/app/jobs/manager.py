@@ -441,14 +441,21 @@ class JobService:
     def _fail(self, rec: JobRecord, err: dict) -> None:
         self.store.transition(rec.id, ("running",), state="failed", finished_s=time.time(), error=err)
 
-    @staticmethod
-    def _tileable(rec: JobRecord) -> bool:
+    def _tileable(self, rec: JobRecord) -> bool:
+        """Split into tile tasks: a CCD capture of an analytic scene, not adaptive, of more than 8 tiles' worth
+        of samples (a smaller one runs whole on one worker, with the compiled kernel where it applies)."""
         req = rec.request
+        sensor, sampling = req.get("sensor", {}), req.get("sampling", {})
+        samples = (
+            int(sensor.get("rows") or 0) * int(sensor.get("columns") or 0) * int(sampling.get("samples_per_pixel") or 0)
+        )
         return (
             rec.kind == "capture"
-            and req.get("sensor", {}).get("kind") == "ccd"
+            and sensor.get("kind") == "ccd"
             and req.get("scene", {}).get("kind") != "mitsuba"
-            and not req.get("sampling", {}).get("target_rel_error")
+            and not sampling.get("target_rel_error")
+            and sampling.get("method") != "exact"
+            and samples > 8 * self.limits.tile_samples
         )
 
     def _run_tiled(self, rec: JobRecord, live: _Live) -> dict:
@@ -493,9 +500,10 @@ class JobService:
                 except TimeoutError:
                     live.progress = {"fraction": 0.0, "elapsed_s": time.monotonic() - live.started, "eta_s": None}
                     live.token.check()
-        except Cancelled:
+        except Cancelled as c:
             fut.cancel()
-            threading.Thread(target=self._cluster.restart_worker_running, args=(fut,), daemon=True).start()
+            if c.reason != _SHUTDOWN:  # stopping: the cluster closes anyway
+                threading.Thread(target=self._cluster.restart_worker_running, args=(fut,), daemon=True).start()
             raise
 
     # ------------------------------------------------------------------ reading
