@@ -175,7 +175,7 @@ def test_sigterm_stops_within_the_timeout_and_requeues(tmp_path):
                 time.sleep(0.1)
             time.sleep(1.0)
         t0 = time.monotonic()
-        os.killpg(svc.proc.pid, signal.SIGTERM)
+        os.kill(svc.proc.pid, signal.SIGTERM)  # to the service process only, as `docker stop` does
         svc.proc.wait(60)
         stopped_s = time.monotonic() - t0
         assert stopped_s < 10 + 15, stopped_s  # SENSORIUM_SHUTDOWN_TIMEOUT_S = 10, and the cluster's close

@@ -402,6 +402,9 @@ class JobService:
             self._fail(rec, error_body(exc))
             return
         except Exception as exc:  # noqa: BLE001
+            if self._closing:  # the workers went first (a signal to the whole process group): run it again later
+                self.store.transition(rec.id, ("running",), state="queued", progress={})
+                return
             ident = uuid.uuid4().hex[:12]
             log.exception("job %s failed: internal error %s", rec.id, ident)
             self._fail(
