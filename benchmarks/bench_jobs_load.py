@@ -91,7 +91,7 @@ def client_loop(url: str, end: float, seed: int, counts: collections.Counter, er
                         with lock:
                             counts[("job result", got.status_code)] += 1
                             if got.status_code != 200:
-                                errors.append(("job result", got.status_code, got.text[:200]))
+                                errors.append(("job result", got.status_code, str(v.get("error"))[:300]))
                 else:
                     r = c.get("/v1/jobs?limit=20")
                     tag = "job list"
@@ -120,8 +120,9 @@ def main() -> None:
     env["SENSORIUM_DASK_WORKERS"] = str(args.workers)
     proc = subprocess.Popen(
         [sys.executable, "-m", "service", "serve"], cwd=ROOT, env=env, start_new_session=True,
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL, stderr=open(os.path.join(data, "server.log"), "wb"),
     )  # fmt: skip
+    print(f"server log: {data}/server.log", file=sys.stderr)
     url = f"http://127.0.0.1:{port}"
     try:
         for _ in range(600):
