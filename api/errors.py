@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import re
 import uuid
 
 from fastapi import FastAPI, Request
@@ -14,6 +15,8 @@ from service.app import InputError
 from service.app.validation import field_error
 
 __all__ = ["MAX_ERROR_ITEMS", "error_body", "install"]
+
+_METHODS = {"get", "put", "post", "delete", "patch", "options", "head", "trace"}
 
 #: most ``detail`` items in one error body; the rest are counted in ``omitted``
 MAX_ERROR_ITEMS = 20
@@ -31,6 +34,25 @@ def error_body(error: str, items, omitted: int = 0) -> dict:
     if omitted:
         body["omitted"] = omitted
     return body
+
+
+def _allowed(request: Request) -> str:
+    """The methods the schema documents for the path of ``request`` (Starlette's own Allow names only the first
+    route that matched): those of the path that is exactly this one, else of the templated paths matching it;
+    HEAD wherever GET is served."""
+    path = request.url.path
+    paths = request.app.openapi().get("paths", {})
+    exact = paths.get(path)
+    if exact is not None:
+        chosen = [exact]
+    else:
+        chosen = [
+            ops for tpl, ops in paths.items() if re.fullmatch(re.sub(r"\\\{[^}]+\\\}", "[^/]+", re.escape(tpl)), path)
+        ]
+    methods = {m.upper() for ops in chosen for m in ops if m in _METHODS}
+    if "GET" in methods:
+        methods.add("HEAD")
+    return ", ".join(sorted(methods))
 
 
 def install(app: FastAPI) -> None:
@@ -59,14 +81,28 @@ def install(app: FastAPI) -> None:
     async def _http(request: Request, exc: StarletteHTTPException):
         # 400: a body FastAPI could not parse (too deeply nested, an unsupported content-encoding, ...);
         # 405 keeps Starlette's Allow header (RFC 9110 §15.5.6)
+        headers = getattr(exc, "headers", None)
         if exc.status_code == 400:
             kind, field = "invalid_request", "body"
         else:
             kind, field = "http_error", "method" if exc.status_code == 405 else "path"
+        if exc.status_code == 405:
+            headers = {**(headers or {}), "Allow": _allowed(request)}
         return JSONResponse(
-            status_code=exc.status_code,
-            content=error_body(kind, [(field, str(exc.detail))]),
-            headers=getattr(exc, "headers", None),
+            status_code=exc.status_code, content=error_body(kind, [(field, str(exc.detail))]), headers=headers
+        )
+
+    @app.exception_handler(MemoryError)
+    async def _memory(request: Request, exc: MemoryError):
+        # a request that got past the cost limits but still needs more memory than this process may have (an
+        # address-space limit, a container's): refused, logged, the process keeps serving
+        ident = uuid.uuid4().hex[:12]
+        log.error("out of memory %s on %s %s: %s", ident, request.method, request.url.path, exc)
+        return JSONResponse(
+            status_code=413,
+            content=error_body(
+                "too_large", [("body", f"the request needs more memory than the service may use (logged as {ident})")]
+            ),
         )
 
     @app.exception_handler(Exception)

@@ -349,7 +349,10 @@ def test_png_decompression_bomb_is_413(client, assert_problem):
 def test_405_carries_allow(client, assert_problem):
     r = client.put("/v1/health")
     assert_problem(r, 405, "method")
-    assert r.headers["allow"] == "GET"
+    assert r.headers["allow"] == "GET, HEAD"
+    # every method of the path, not only those of the first route Starlette matched
+    assert client.options("/v1/assets").headers["allow"] == "GET, HEAD, POST"
+    assert client.options("/v1/sensors/characterize").headers["allow"] == "POST"
 
 
 # ---------------------------------------------------------------- 9: exposure
@@ -373,3 +376,17 @@ def test_health_reports_versions_only_when_enabled(monkeypatch, client):
         monkeypatch.delenv("SENSORIUM_EXPOSE_VERSIONS")
         get_settings.cache_clear()
     assert body["status"] == "ok" and body["version"] and body["mitsuba_version"]
+
+
+def test_memory_error_is_413_and_the_service_goes_on(make_client, assert_problem):
+    """An allocation the process may not make (an address-space or container limit) is refused as too large, not
+    a 500; the next request is served."""
+    c = make_client()
+
+    def greedy():
+        raise MemoryError("Unable to allocate 2.00 GiB")
+
+    c.app.add_api_route("/v1/_test_greedy", greedy, methods=["GET"])
+    body = assert_problem(c.get("/v1/_test_greedy"), 413, "body")
+    assert "2.00 GiB" not in json.dumps(body)
+    assert c.get("/v1/health").status_code == 200

@@ -136,7 +136,11 @@ def get_job(job_id: str, request: Request) -> Response:
 
 @router.get(
     "/jobs/{job_id}/result",
-    responses=_doc(JobResult, "the result as JSON, OpenEXR or PNG", ("image/x-exr", "image/png")),
+    responses={
+        **_doc(JobResult, "the result as JSON, OpenEXR or PNG", ("image/x-exr", "image/png")),
+        409: {**error_responses()[422], "description": "the job has not succeeded (yet)"},
+        410: {**error_responses()[422], "description": "the stored result was lost or evicted"},
+    },
     summary="A finished job's result",
 )
 def get_result(

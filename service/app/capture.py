@@ -128,6 +128,12 @@ def capture(
                 "std_error is the Monte Carlo error of the expected value, not the sensor's temporal noise"
             )
     t3 = time.perf_counter()
+    if not np.all(np.isfinite(mean)):  # issue 16.6: a 200 never carries NaN in the quantity asked for
+        raise InputError(
+            "body",
+            f"the {quantity} are not finite for this request (a product or quotient of its magnitudes over- or "
+            "underflows double precision); bring lengths, times and levels to physical ranges",
+        )
     result = CaptureResult(
         quantity=quantity,
         units=QUANTITY_UNITS[quantity],

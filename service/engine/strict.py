@@ -77,7 +77,10 @@ def accepts(tp: Any, v: Any, depth: int = 0) -> bool:
             return all(accepts(a, x, depth + 1) for a, x in zip(args, v))
         item = args[0]
         if item is float:  # the common large case: numbers only
-            return not any(type(x) is bool or isinstance(x, (str, np.bool_)) or (x and abs(x) < TINY) for x in v)
+            return not any(
+                type(x) is bool or isinstance(x, (str, np.bool_)) or (type(x) is float and x and abs(x) < TINY)
+                for x in v
+            )
         return all(accepts(item, x, depth + 1) for x in v)
     if origin is dict and isinstance(v, dict):
         args = typing.get_args(tp)
