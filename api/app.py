@@ -76,6 +76,9 @@ class BodyLimit:
             if not message.get("more_body", False):
                 break
         payload = b"".join(chunks)
+        # a colon per key at least: only a body with many colons is parsed here (off the event loop) to count keys
+        if payload.count(b":") > errors.MAX_JSON_KEYS and await anyio.to_thread.run_sync(errors.too_many_keys, payload):
+            return await self._reply(send, 413, "body", f"the JSON body has more than {errors.MAX_JSON_KEYS} keys")
         replayed = False
 
         async def replay():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import re
 import uuid
@@ -17,6 +18,32 @@ from service.app.validation import field_error
 __all__ = ["MAX_ERROR_ITEMS", "error_body", "install"]
 
 _METHODS = {"get", "put", "post", "delete", "patch", "options", "head", "trace"}
+
+#: most object keys in one JSON request body (a 3-D scene dictionary has at most 20 000 objects and properties);
+#: beyond, the body is refused (413) before validation, which would build one error per unknown key
+MAX_JSON_KEYS = 65536
+
+
+def too_many_keys(payload: bytes) -> bool:
+    """Whether the JSON ``payload`` has more than :data:`MAX_JSON_KEYS` object keys in all (False if it is not
+    JSON: the parser's own error is reported later)."""
+    count = 0
+
+    def hook(pairs):
+        nonlocal count
+        count += len(pairs)
+        if count > MAX_JSON_KEYS:
+            raise OverflowError
+        return None
+
+    try:
+        json.loads(payload, object_pairs_hook=hook)
+    except OverflowError:
+        return True
+    except (ValueError, RecursionError, UnicodeDecodeError):
+        return False
+    return False
+
 
 #: most ``detail`` items in one error body; the rest are counted in ``omitted``
 MAX_ERROR_ITEMS = 20

@@ -144,6 +144,15 @@ def test_oversized_xml_is_413_as_documented(client, assert_problem, capture_body
     assert_problem(client.post("/v1/captures", json=body), 413, "scene.xml")
 
 
+def test_a_million_keys_are_refused_before_validation(client, assert_problem):
+    """1 M unknown keys (11 MiB): 413 before pydantic builds one error per key (before: 15 s and a 60 MiB 422;
+    with only the error list capped, the resource test measured 38 s and +1 GiB RSS)."""
+    keys = b",".join(b'"k%d":0' % i for i in range(1 << 20))
+    body = b'{"scene": {"kind": "uniform"}, "sensor": {"kind": "ccd"}, ' + keys + b"}"
+    out = assert_problem(client.post("/v1/captures", content=body, headers=JSON), 413, "body")
+    assert "keys" in out["detail"][0]["message"]
+
+
 def test_error_items_are_capped_and_the_rest_counted(client, capture_body):
     """10 000 unknown keys: 20 items and ``omitted`` (before: one item per key — 60 MiB for 1 M keys)."""
     body = capture_body(**{f"unknown_{i}": i for i in range(10_000)})
