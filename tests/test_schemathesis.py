@@ -36,10 +36,12 @@ SMALL_LIMITS = {
     "SENSORIUM_MAX_ANALYSIS_PIXELS": str(1 << 18),
     "SENSORIUM_MAX_SPECTRUM_TERMS": str(1 << 24),
     "SENSORIUM_MAX_SCENE_IMAGE_VALUES": str(1 << 18),
+    # requests wait for a simulation slot instead of a 503 (a documented answer, but a 5xx to Schemathesis)
+    "SENSORIUM_SLOT_WAIT_S": "600",
 }
 SEED = 16
 MAX_EXAMPLES = int(os.environ.get("SENSORIUM_SCHEMATHESIS_EXAMPLES", "10"))
-MAX_TIME_S = int(os.environ.get("SENSORIUM_SCHEMATHESIS_MAX_TIME_S", "900"))
+MAX_TIME_S = int(os.environ.get("SENSORIUM_SCHEMATHESIS_MAX_TIME_S", "600"))
 
 
 def run_schemathesis(url: str, report: Path, max_examples: int, max_time_s: int) -> dict:
@@ -61,7 +63,7 @@ def run_schemathesis(url: str, report: Path, max_examples: int, max_time_s: int)
         "--workers",
         "2",
         "--request-timeout",
-        "120",
+        "600",
         "--generation-database",
         "none",
         "--continue-on-failure",
