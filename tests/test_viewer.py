@@ -4,6 +4,7 @@ both are installed) the page runs a capture and shows a picture that is not blan
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -110,7 +111,7 @@ def test_viewer_runs_a_capture_in_headless_chromium(server, tmp_path):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
         try:
-            page = browser.new_page(viewport={"width": 1400, "height": 1000})
+            page = browser.new_page(viewport={"width": 1400, "height": 1000}, accept_downloads=True)
             errors: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))
             external: list[str] = []
@@ -156,6 +157,14 @@ def test_viewer_runs_a_capture_in_headless_chromium(server, tmp_path):
             jobs = "/v1/jobs" in page.evaluate("() => Object.keys(OPENAPI.paths)")
             assert bool(job_posts) == jobs
             assert page.locator("#status").text_content().startswith("done")
+            # downloads: the EXR (OpenEXR magic number) and the JSON of the capture shown
+            with page.expect_download() as dl:
+                page.click("#dl-exr")
+            assert Path(dl.value.path()).read_bytes()[:4] == b"\x76\x2f\x31\x01"
+            with page.expect_download() as dl:
+                page.click("#dl-json")
+            body = json.loads(Path(dl.value.path()).read_text())
+            assert body["quantity"] == "rendered" and body["shape"] == [32, 48]
             # the retina view
             page.click("nav .tab[data-view=retina]")
             page.click("#retina-form button[type=submit]")

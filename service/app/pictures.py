@@ -52,9 +52,13 @@ def picture_png(result: Result, view: str = "preview", axes: bool = False) -> by
         if se.ndim == 3:  # rendered: the std_error of luminance-like G channel
             se = se[..., 1]
             units = "linear output (G or Y channel), diffuse white = 1"
-        return plots.capture_figure_png(
-            se, pitch, f"standard error of {result.quantity} ({rows} × {cols})", units, axes=axes, cmap="magma"
-        )
+        title = f"standard error of {result.quantity} ({rows} × {cols})"
+        finite = se[np.isfinite(se)]
+        if finite.size and not np.any(finite):
+            title += ": 0 everywhere (every sampled dimension integrated exactly)"
+        elif finite.size < se.size:
+            title += f": unknown at {se.size - finite.size} photosites (blank)"
+        return plots.capture_figure_png(se, pitch, title, units, axes=axes, cmap="magma")
     if isinstance(result, RenderedCaptureResult):
         title = f"rendered ({result.output}, {result.plan['pipeline']['demosaic']['method'] or 'monochrome'})"
         return plots.capture_figure_png(result.encoded, pitch, title, "", rgb=True, axes=axes)

@@ -264,6 +264,8 @@ async function init() {
   for (const v of variants(cap.properties.scene)) SCENES[v.kind] = v.schema;
   fill($("scene-kind"), Object.keys(SCENES).filter((k) => k !== "mitsuba" && k !== "display"), "slanted_edge");
   $("scene-json").value = sceneTemplate("slanted_edge");
+  const expDefault = deref(cap.properties.exposure_s).default;
+  if (typeof expDefault === "number") $("exposure").value = expDefault;
   const sampling = deref(cap.properties.sampling);
   fill($("sampler"), enumOf(sampling.properties.sampler), "jittered");
   fill($("method"), enumOf(sampling.properties.method), "auto");
