@@ -139,22 +139,26 @@ def test_output_spaces_describe_the_same_colours():
     assert np.allclose(xyz["display_p3"], xyz["xyz"], rtol=0, atol=1e-9)
 
 
-def test_bilinear_std_error_is_the_exact_linear_propagation():
+@pytest.mark.parametrize("demosaic", ["bilinear", "malvar2004"])
+def test_std_error_is_the_exact_linear_propagation(demosaic):
     rng = np.random.default_rng(3)
-    raw = rng.uniform(100, 200, (8, 8))
-    se = rng.uniform(1, 5, (8, 8))
+    n = 12
+    raw = rng.uniform(100, 200, (n, n))
+    se = rng.uniform(1, 5, (n, n))
     spec, curves = _cmf_sensor()
     fit = fit_colour_correction(curves, "D65", "srgb")
-    pipe = PipelineSpec(raw="electrons", demosaic="bilinear", white_level_e=150.0)
+    pipe = PipelineSpec(raw="electrons", demosaic=demosaic, white_level_e=150.0)
     out = render(raw, se, "RGGB", pipe, fit)
-    # the pipeline is linear: its Jacobian column j is the picture of a unit impulse at photosite j
-    var = np.zeros((8, 8, 3))
-    for j in range(64):
-        e = np.zeros(64)
+    # the pipeline is linear: its Jacobian column j is the picture of a unit impulse at photosite j (white
+    # balance, demosaic with its mirror padding, matrices and the exposure all included)
+    var = np.zeros((n, n, 3))
+    for j in range(n * n):
+        e = np.zeros(n * n)
         e[j] = 1.0
-        col = render(e.reshape(8, 8), np.zeros((8, 8)), "RGGB", pipe, fit).linear
+        col = render(e.reshape(n, n), np.zeros((n, n)), "RGGB", pipe, fit).linear
         var += col**2 * se.ravel()[j] ** 2
-    assert np.allclose(out.std_error, np.sqrt(var), rtol=1e-10, atol=0)
+    assert np.allclose(out.std_error, np.sqrt(var), rtol=1e-9, atol=0)
+    assert "exact" in out.steps["demosaic"]["std_error"]
 
 
 def test_monochrome_sensor_renders_grey():

@@ -19,9 +19,10 @@ Steps, in order (each with its parameters in ``plan.pipeline``):
    scaled so ``white_level_e`` electrons (of the white-balanced green channel) give Y = 1, then encoded with
    the colour space's transfer function for PNG (the sRGB curve for both RGB spaces; XYZ previews as sRGB).
 
-The std_error of the rendered image is the raw std_error propagated through the linear steps: exactly for
-bilinear demosaicing (independent photosite errors: each output channel is a fixed weighted sum of photosites of
-one class), and by the same bilinear weights as an approximation for Malvar and Menon.
+The std_error of the rendered image is the raw std_error propagated through the linear steps at once (white
+balance, demosaicing, the matrices): Σ_j J_pj² σ_j² with J the Jacobian of the linear pipeline measured by unit
+impulses, exact for bilinear and Malvar demosaicing with independent photosite errors (mirror images at the border
+folded in), and through Malvar's weights as an approximation for Menon (not linear).
 
 References
 ----------
@@ -293,40 +294,79 @@ def _masks(shape: tuple[int, int], pattern: str) -> np.ndarray:
     return m
 
 
-def _reflect(i: int, n: int) -> int:
-    """numpy's "reflect" padding of index ``i`` on an axis of length ``n`` ≥ 2 (…, 2, 1, 0, 1, 2, …)."""
-    period = 2 * (n - 1)
-    i = abs(i) % period
-    return period - i if i >= n else i
-
-
-_H_G = np.array([[0, 1, 0], [1, 4, 1], [0, 1, 0]], dtype=np.float64) / 4
-_H_RB = np.array([[1, 2, 1], [2, 4, 2], [1, 2, 1]], dtype=np.float64) / 4
 PAD = 4  # photosites of mirror padding around the mosaic before demosaicing (even: keeps the Bayer phase)
 
 
-def _bilinear_variance(var: np.ndarray, masks: np.ndarray) -> np.ndarray:
-    """Variance of colour-demosaicing's bilinear interpolation of the mirror-padded mosaic, for independent
-    photosites: Σ_j J_pj² var_j.  Inside, J is the kernel (squared kernels convolved with each class's masked
-    variance); on the outermost rows and columns a photosite and its mirror image fall under the same kernel, so
-    their weights add before squaring (computed photosite by photosite there)."""
+#: kernel radius (photosites) of the linear demosaicing methods; Menon 2007 is not linear
+LINEAR_RADIUS = {"bilinear": 1, "malvar2004": 2}
+BORDER_EXACT_MAX = 1_000_000  # border-band photosites propagated with the mirror folding; beyond, unfolded
+
+
+def _impulse_kernels(pattern: str, method: str, total: np.ndarray) -> tuple[int, np.ndarray]:
+    """Responses of the linear pipeline (demosaic, then the 3 × 3 ``total``) to a unit photosite of each Bayer
+    phase: (radius r, K[phase_row, phase_col, 2r+1, 2r+1, 3]) with K[..., r + dy, r + dx, c] the weight of that
+    photosite in output channel c of the photosite (dy, dx) away.  Measured by impulses far from the border."""
+    r = LINEAR_RADIUS[method]
+    n = 4 * r + 8
+    out = np.zeros((2, 2, 2 * r + 1, 2 * r + 1, 3))
+    for py in range(2):
+        for px in range(2):
+            e = np.zeros((n, n))
+            y0, x0 = n // 2 + py, n // 2 + px
+            e[y0, x0] = 1.0
+            resp = _demosaic(e, pattern, method) @ total.T
+            out[py, px] = resp[y0 - r : y0 + r + 1, x0 - r : x0 + r + 1]
+    return r, out
+
+
+def _linear_variance(var: np.ndarray, pattern: str, method: str, total: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Variance of each output channel of the linear pipeline for independent photosites of variance ``var``:
+    Σ_j J_pj² var_j, with J the pipeline's Jacobian (impulse responses, so the demosaic's cross-channel weights
+    and the matrix's mixing are both counted).  On the band within the kernel radius of the edge a photosite and
+    its mirror images fall under one kernel; their weights add before squaring (exact up to
+    :data:`BORDER_EXACT_MAX` band photosites).  Returns the variance and whether the border was exact."""
+    r, k = _impulse_kernels(pattern, method, total)
     h, w = var.shape
-    out = np.empty((h, w, 3))
-    border = sorted({(r, c) for r in (0, h - 1) for c in range(w)} | {(r, c) for c in (0, w - 1) for r in range(h)})
-    for k in range(3):
-        kern = _H_G if k == 1 else _H_RB
-        mv = var * masks[k]
-        plane = convolve(mv, kern**2, mode="mirror")
-        for r, c in border:
-            acc: dict[tuple[int, int], float] = {}
-            for dy in (-1, 0, 1):
-                for dx in (-1, 0, 1):
-                    src = (_reflect(r + dy, h), _reflect(c + dx, w))
-                    if masks[k][src]:
-                        acc[src] = acc.get(src, 0.0) + kern[dy + 1, dx + 1]
-            plane[r, c] = sum(wt * wt * var[src] for src, wt in acc.items())
-        out[..., k] = plane
-    return out
+    out = np.zeros((h, w, 3))
+    for py in range(2):
+        for px in range(2):
+            src = np.zeros_like(var)
+            src[py::2, px::2] = var[py::2, px::2]
+            k2 = k[py, px] ** 2
+            for c in range(3):
+                # output p gets Σ_o K²(o) var(p − o) from the photosites of this phase (zero beyond the edge: the
+                # band within r of it is recomputed below with the mirror images)
+                out[..., c] += convolve(src, k2[..., c], mode="constant", cval=0.0)
+    if 2 * r * (h + w) > BORDER_EXACT_MAX:
+        return out, False
+    yy, xx = np.mgrid[0:h, 0:w]
+    in_band = np.minimum(np.minimum(yy, h - 1 - yy), np.minimum(xx, w - 1 - xx)) < r
+    by, bx = yy[in_band], xx[in_band]
+    pix = np.arange(by.size)
+    keys, weights = [], []
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            iy, ix = by - dy, bx - dx  # padded source positions (original coordinates)
+            jy, jx = _reflect_array(iy, h), _reflect_array(ix, w)
+            keys.append(pix * (h * w) + jy * w + jx)
+            weights.append(k[iy % 2, ix % 2, r + dy, r + dx])
+    key = np.concatenate(keys)
+    wts = np.concatenate(weights)
+    uniq, inv = np.unique(key, return_inverse=True)
+    summed = np.zeros((uniq.size, 3))
+    np.add.at(summed, inv, wts)  # a photosite and its mirror images: weights add before squaring
+    src_var = var.ravel()[uniq % (h * w)]
+    band_var = np.zeros((by.size, 3))
+    np.add.at(band_var, uniq // (h * w), summed**2 * src_var[:, None])
+    out[by, bx] = band_var
+    return out, True
+
+
+def _reflect_array(i: np.ndarray, n: int) -> np.ndarray:
+    """numpy's "reflect" padding of indices ``i`` on an axis of length ``n`` ≥ 2 (…, 2, 1, 0, 1, 2, …)."""
+    period = 2 * (n - 1)
+    m = np.abs(i) % period
+    return np.where(m >= n, period - m, m)
 
 
 def _demosaic(wb: np.ndarray, pattern: str, method: str) -> np.ndarray:
@@ -381,21 +421,26 @@ def render(
         if min(raw.shape) < 2:
             raise InputError("sensor.rows", "demosaicing a Bayer mosaic needs at least 2 rows and 2 columns")
         cam = _demosaic(wb, pattern, spec.demosaic)
-        cam_var = _bilinear_variance(wb_var, masks)
+        m = fit.matrix if spec.colour_correction else np.eye(3)
+        total = m if space is None else np.linalg.inv(output_to_xyz(space)) @ m
+        # the std_error through the linear steps (white balance, demosaic, matrices) at once: the Jacobian of the
+        # whole linear pipeline; Menon's demosaicing is not linear, so its error goes through Malvar's weights
+        linear_method = spec.demosaic if spec.demosaic in LINEAR_RADIUS else "malvar2004"
+        lin_var, border_exact = _linear_variance(wb_var, pattern, linear_method, total)
+        if spec.demosaic in LINEAR_RADIUS:
+            how = "exact propagation through the linear pipeline (independent photosites)"
+        else:
+            how = "propagated with Malvar 2004's weights (Menon 2007 is not linear: an approximation)"
+        if not border_exact:
+            how += f"; the outer {LINEAR_RADIUS[linear_method]} photosites without the mirror folding"
         steps["demosaic"] = {
             "method": spec.demosaic,
             "pattern": pattern,
             "boundary": f"mosaic mirror-padded by {PAD} photosites (Bayer phase kept) before demosaicing",
-            "std_error": "exact propagation (independent photosites)"
-            if spec.demosaic == "bilinear"
-            else "propagated with the bilinear weights (an approximation for this method)",
+            "std_error": how,
         }
-        m = fit.matrix if spec.colour_correction else np.eye(3)
-        # camera channels are independent (disjoint photosites for bilinear); the output channels are not, so the
-        # variance goes through the product of the matrices at once
-        total = m if space is None else np.linalg.inv(output_to_xyz(space)) @ m
         steps["colour_correction"] = fit.summary() if spec.colour_correction else {"matrix": None}
-        lin, lin_var = cam @ total.T, cam_var @ (total**2).T
+        lin = cam @ total.T
     y = (lin @ output_to_xyz(space).T)[..., 1] if space is not None else lin[..., 1]
     if spec.white_level_e is not None:
         white_e, how = spec.white_level_e, "given"
