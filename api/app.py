@@ -18,7 +18,7 @@ from fastapi.responses import JSONResponse
 
 from service.app import Limits
 from service.app import scenes as scenes_app
-from service.app.integration import integrator_override
+from service.app.integration import integrator_override, warm_kernels_in_background
 from service.app.jobs import (
     Cancelled,
     CancelToken,
@@ -233,6 +233,7 @@ def create_app(
     default the service's (:func:`service.app.settings.get_settings`); ``job_service`` defaults to one made
     from them on first use."""
     settings = settings or get_settings()
+    warm_kernels_in_background()  # the compiled kernels load in the background (benchmarks/bench_perf_coldstart.py)
     max_body_bytes = settings.max_body_bytes if max_body_bytes is None else max_body_bytes
     max_concurrent = settings.max_concurrent if max_concurrent is None else max_concurrent
     made: list[JobService] = [job_service] if job_service is not None else []

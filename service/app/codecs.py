@@ -1,6 +1,10 @@
 """Writers shared by every result type: JSON (NaN → null), float32 OpenEXR (ZIP) and 8-bit sRGB PNG.
 
-Each result type (:mod:`service.app.results`) decides what it writes; this module only knows how.
+Each result type (:mod:`service.app.results`) decides what it writes; this module only knows how.  JSON is
+written by orjson (numpy arrays natively, float64 as the shortest repr that reads back to the same double,
+float32 arrays as the shortest repr of the float32; NaN and ±Inf as null); OpenEXR by the OpenEXR library
+straight into memory with :data:`EXR_THREADS` worker threads (ZIP: 16-scanline zlib blocks, compressed in
+parallel; the bytes do not depend on the thread count).
 
 References
 ----------
@@ -13,9 +17,12 @@ from __future__ import annotations
 
 import io
 import json
+import os
+import re
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import orjson
 
 from service.engine.errors import InputError
 
@@ -23,6 +30,7 @@ if TYPE_CHECKING:
     from service.app.results import Result
 
 __all__ = [
+    "EXR_THREADS",
     "FORMATS",
     "MEDIA_TYPES",
     "encode",
@@ -36,16 +44,30 @@ __all__ = [
 
 FORMATS = ("json", "exr", "png")
 MEDIA_TYPES = {"json": "application/json", "exr": "image/x-exr", "png": "image/png"}
+#: OpenEXR worker threads per file written (its compression runs in parallel over scanline blocks)
+EXR_THREADS = max(1, min(4, os.cpu_count() or 1))
+_NON_ASCII = re.compile(r"[^\x00-\x7f]")
+_ORJSON = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
+
+
+def _escape(match: re.Match[str]) -> str:
+    """JSON's \\uXXXX escape of one non-ASCII character (a surrogate pair above U+FFFF), as json.dumps writes it."""
+    cp = ord(match.group())
+    if cp < 0x10000:
+        return f"\\u{cp:04x}"
+    cp -= 0x10000
+    return f"\\u{0xD800 | (cp >> 10):04x}\\u{0xDC00 | (cp & 0x3FF):04x}"
 
 
 def rows(a: Any) -> Any:
-    """Nested lists of float64 values with NaN and ±Inf → None (JSON null)."""
-    a = np.asarray(a, dtype=np.float64)
-    if np.all(np.isfinite(a)):
-        return a.tolist()
-    obj = a.astype(object)
-    obj[~np.isfinite(a)] = None
-    return obj.tolist()
+    """An array for the JSON body: float32 stays float32 (written as the shortest repr of each float32), any
+    other type becomes float64; C-contiguous, so orjson writes it natively as nested lists, NaN and ±Inf
+    as null.  A 0-d array gives a float (None where not finite)."""
+    a = np.asarray(a)
+    if a.ndim == 0:
+        v = float(a)
+        return v if np.isfinite(v) else None
+    return np.ascontiguousarray(a, dtype=np.float32 if a.dtype == np.float32 else np.float64)
 
 
 def jsonable(obj: Any) -> Any:
@@ -62,23 +84,66 @@ def jsonable(obj: Any) -> Any:
 
 
 def json_bytes(body: dict, *, ascii_only: bool = True) -> bytes:
-    """Compact UTF-8 JSON of a JSON-ready body (no NaN: callers turn it into null first).
+    """Compact UTF-8 JSON of a JSON-ready body (lists, dicts, numbers, strings and numpy arrays; NaN and ±Inf
+    are written as null), by orjson.
 
     ``ascii_only`` escapes every non-ASCII character (``\\u00b2``), as the capture and display bodies
-    always have; false writes them as UTF-8, as the bodies of the other request kinds always have.
+    always have; false writes them as UTF-8, as the bodies of the other request kinds always have.  A body
+    orjson cannot write (an integer beyond 64 bits) goes through the standard library instead.
     """
-    return json.dumps(body, ensure_ascii=ascii_only, allow_nan=False, separators=(",", ":")).encode("utf-8")
+    try:
+        out = orjson.dumps(body, option=_ORJSON)
+    except TypeError:  # orjson.JSONEncodeError: e.g. an int beyond 64 bits
+        return json.dumps(
+            body, ensure_ascii=ascii_only, allow_nan=False, separators=(",", ":"), default=_stdlib_default
+        ).encode("utf-8")
+    if ascii_only and not out.isascii():
+        out = _ascii_escaped(out)
+    return out
 
 
-def exr_bytes(channels: dict[str, np.ndarray], header: dict[str, Any]) -> bytes:
-    """A scanline OpenEXR file (ZIP compression) of named float32 channels with string attributes."""
+def _stdlib_default(obj: Any) -> Any:
+    """Arrays and numpy scalars for the standard library's encoder (NaN and ±Inf → None)."""
+    if isinstance(obj, np.ndarray):
+        if np.all(np.isfinite(obj)):
+            return obj.tolist()
+        o = obj.astype(object)
+        o[~np.isfinite(obj)] = None
+        return o.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def _ascii_escaped(out: bytes) -> bytes:
+    """``out`` with every non-ASCII character written as json.dumps' \\uXXXX escape.  Only the runs of bytes
+    ≥ 0x80 are decoded (found by numpy: the numbers are ASCII, the few non-ASCII characters sit in strings)."""
+    idx = np.flatnonzero(np.frombuffer(out, dtype=np.uint8) >= 0x80)
+    cut = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.concatenate([idx[:1], idx[cut + 1]])
+    ends = np.concatenate([idx[cut] + 1, idx[-1:] + 1])
+    parts, prev = [], 0
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        parts.append(out[prev:a])
+        parts.append(_NON_ASCII.sub(_escape, out[a:b].decode("utf-8")).encode("ascii"))
+        prev = b
+    parts.append(out[prev:])
+    return b"".join(parts)
+
+
+def exr_bytes(channels: dict[str, np.ndarray], header: dict[str, Any], compression: str = "zip") -> bytes:
+    """A scanline OpenEXR file of named float32 channels with string attributes, written in memory by
+    :data:`EXR_THREADS` threads.  ``compression``: "zip" (default: zlib over 16-scanline blocks), "zips"
+    (one scanline per block), "piz" (wavelet + Huffman), "zstd", "rle" or "none" — all lossless for float32;
+    benchmarks/bench_perf_encode.py compares their speed and size."""
     import OpenEXR  # noqa: PLC0415  (binary extension, loaded when the first EXR is written)
 
     data = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
-    head = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **header}
-    out = io.BytesIO()  # in memory: no temporary file outside the service's directory
-    OpenEXR.File(head, data).write(out)
-    return out.getvalue()
+    comp = getattr(OpenEXR, ("NO" if compression == "none" else compression.upper()) + "_COMPRESSION")
+    head = {"compression": comp, "type": OpenEXR.scanlineimage, **header}
+    buf = io.BytesIO()
+    OpenEXR.File(head, data, EXR_THREADS).write(buf)
+    return buf.getvalue()
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:

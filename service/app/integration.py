@@ -9,6 +9,7 @@ error model the standard errors follow.
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextvars import ContextVar
@@ -18,7 +19,7 @@ import numpy as np
 from service.engine.errors import InputError, LimitError
 from service.engine.imaging import make_integrand, plan_imaging
 from service.engine.integrator import integrate_function
-from service.engine.kernels import integrate_plan_area
+from service.engine.kernels import integrate_plan_area, warm_up
 from service.engine.limits import Limits
 from service.engine.pooling import neighbour_sum_for
 from service.engine.samplers import make_sampler
@@ -34,6 +35,7 @@ __all__ = [
     "optics_summary",
     "plan_summary",
     "run_imaging",
+    "warm_kernels_in_background",
 ]
 
 POISSON_PATTERN_MAX = 4096  # dart throwing of the cached periodic pattern is O(m²): bound its cost
@@ -309,3 +311,18 @@ def optics_summary(optics) -> dict:
     if hasattr(optics, "blur_diameter_m"):
         out["defocus_blur_diameter_m"] = optics.blur_diameter_m()
     return out
+
+
+def warm_kernels_in_background() -> threading.Thread:
+    """Compile, or load from numba's on-disk cache, the compiled kernels in a daemon thread (started once per
+    process; later calls return the same thread), so the first capture does not wait for them."""
+    global _WARM_THREAD
+    with _WARM_LOCK:
+        if _WARM_THREAD is None:
+            _WARM_THREAD = threading.Thread(target=warm_up, name="sensorium-kernel-warm-up", daemon=True)
+            _WARM_THREAD.start()
+        return _WARM_THREAD
+
+
+_WARM_THREAD: threading.Thread | None = None
+_WARM_LOCK = threading.Lock()
