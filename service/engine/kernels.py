@@ -460,11 +460,14 @@ def integrate_area(
             m2,
             ssw,
         )
-    k = np.full(count, R, dtype=np.int64)
+    # every photosite has R replicates of m samples: read-only broadcast views, no per-photosite memory
+    k = np.broadcast_to(np.int64(R), (count,))
     mean = dmean
     mean += shift
     mean, se, dof = pooled_error(mean, m2, ssw if m > 1 else None, k, m, neighbour_sum, out=shift)
-    return Estimate(mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=k * m, dof=dof)
+    del m2, ssw
+    used = np.broadcast_to(np.int64(n), (count,))
+    return Estimate(mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=used, dof=dof)
 
 
 def plan_applies(plan: ImagingPlan, optics: object, output_matrix: np.ndarray | None = None, channels: int = 1) -> bool:
