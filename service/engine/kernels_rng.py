@@ -179,11 +179,12 @@ def _seed_pcg(st: np.ndarray, words: np.ndarray) -> None:  # pragma: no cover - 
     _step(st)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def _block_states(prefix: np.ndarray, first_block: int, nblocks: int) -> np.ndarray:  # pragma: no cover
+    # serial: about 0.1 µs per block, far below a parallel region's start-up on a busy machine
     out = np.empty((nblocks, 4), dtype=np.uint64)
     n = prefix.shape[0]
-    for b in numba.prange(nblocks):
+    for b in range(nblocks):
         v = first_block + b
         ent = np.empty(n + 2, dtype=np.uint64)
         ent[:n] = prefix
