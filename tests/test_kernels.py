@@ -155,6 +155,17 @@ def test_kernel_applies_only_where_it_should():
     assert not kernels.plan_applies(closed, Contact())
 
 
+def test_a_capture_does_not_wait_for_a_background_warm_up(monkeypatch):
+    """While the kernels load in the background (the warm-up holds its lock), a capture takes the numpy path."""
+    sites = GridPhotosites(4, 4, 5e-6, 5e-6, BoxAperture(5e-6, 5e-6))
+    args = (ZonePlate(3e9), sites, Contact(), _sampler("jittered"), 16, 4, 1, np.ones(1))
+    kernels.warm_up()  # let any warm-up already started (e.g. by an app made in this process) finish first
+    monkeypatch.setattr(kernels, "_WARM", {})
+    with kernels._WARM_LOCK:
+        assert kernels.integrate_area(*args) is None
+    assert kernels.integrate_area(*args) is not None  # not loading: it warms up itself and runs
+
+
 def test_warm_up_reports_its_time():
     seconds = kernels.warm_up()
     assert seconds >= 0.0 and kernels.warm_up_seconds() == seconds

@@ -385,7 +385,8 @@ def integrate_area(
 ) -> Estimate | None:
     """The estimate :func:`service.engine.integrator.integrate_function` gives for the area-only integrand of a
     grid of box photosites under contact optics, computed by the compiled kernel; None where the kernel does
-    not apply (the caller then takes the numpy path).
+    not apply, or while it is still being loaded by a background :func:`warm_up` (the caller then takes the
+    numpy path, which gives the same bytes).
 
     ``class_weights`` (classes,) is the plan's spectral weight W[c, 0] of each spectral class (1 for a grey
     scene); the integrand is radiance × W[class]."""
@@ -430,6 +431,8 @@ def integrate_area(
     ssw = np.empty(count if m > 1 else 1)
     code_s, sp = sc
     if "seconds" not in _WARM:
+        if _WARM_LOCK.locked():  # still loading in the background: the numpy path gives the same bytes now
+            return None
         warm_up()
     lock = _RUN_LOCK if not _WARM.get("threadsafe") else _NO_LOCK
     with lock:
