@@ -382,6 +382,7 @@ def integrate_area(
     seed: int,
     class_weights: np.ndarray,
     neighbour_sum: NeighbourSum | None = None,
+    workers: int | None = None,
 ) -> Estimate | None:
     """The estimate :func:`service.engine.integrator.integrate_function` gives for the area-only integrand of a
     grid of box photosites under contact optics, computed by the compiled kernel; None where the kernel does
@@ -399,6 +400,12 @@ def integrate_area(
     n, R = int(samples_per_photosite), int(replicates)
     if n < 1 or R < 1 or n % R:
         raise ValueError("samples_per_photosite must be a positive multiple of replicates")
+    if "seconds" not in _WARM:
+        # still loading in the background (any numba call now would wait for it): the numpy path gives the
+        # same bytes without waiting
+        if _WARM_LOCK.locked():
+            return None
+        warm_up()
     m = n // R
     count = photosites.count
     nblocks = max(1, -(-count // BLOCK))
@@ -430,10 +437,8 @@ def integrate_area(
     m2 = np.empty(count)
     ssw = np.empty(count if m > 1 else 1)
     code_s, sp = sc
-    if "seconds" not in _WARM:
-        if _WARM_LOCK.locked():  # still loading in the background: the numpy path gives the same bytes now
-            return None
-        warm_up()
+    if workers is not None:  # numba's threads for this call (after the warm-up: it may hold numba's locks)
+        numba.set_num_threads(max(1, min(int(workers), int(getattr(numba.config, "NUMBA_NUM_THREADS", 1)))))
     lock = _RUN_LOCK if not _WARM.get("threadsafe") else _NO_LOCK
     with lock:
         _run(
@@ -517,9 +522,8 @@ def integrate_plan_area(
     if basis is not None and len(basis) != 1:
         return None
     W, _ = spectral_weights(list(responses), basis)
-    numba.set_num_threads(max(1, min(int(workers), int(getattr(numba.config, "NUMBA_NUM_THREADS", 1)))))
     return integrate_area(
-        scene, photosites, optics, sampler, samples_per_photosite, replicates, seed, W[:, 0], neighbour_sum
+        scene, photosites, optics, sampler, samples_per_photosite, replicates, seed, W[:, 0], neighbour_sum, workers
     )
 
 
