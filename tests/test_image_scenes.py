@@ -20,6 +20,7 @@ from display_models.outputs import spectral_exr_name
 from service import capture
 from service.app.scene_data import color_checker_spectra, luminance_cd_m2
 from service.app.scene_specs import ColorCheckerScene
+from service.engine.errors import InputError
 from service.engine.filters import make_filter
 from service.engine.image_scenes import ImageScene
 from service.engine.limits import Limits
@@ -87,6 +88,7 @@ def test_image_finer_than_photosites_is_integrated_exactly():
     )
     assert r.plan["method"] == "exact" and r.plan["dimensions"]["area"]["status"] == "exact"
     assert r.plan["scene"]["box_integral"].startswith("exact")
+    assert "summed-area table" in r.plan["dimensions"]["area"]["reason"]
     boxes = zip(*(b.ravel() for b in site_boxes(24, 30, pitch, 0.6)))
     ref = np.array([direct_box_mean(img, pitch_img, (1.1e-6, -0.7e-6), *b) for b in boxes]).reshape(24, 30)
     np.testing.assert_allclose(r.mean, ref, rtol=1e-12, atol=1e-14)
@@ -450,3 +452,39 @@ def test_jpeg_and_rgba_png_decode_to_linear_rgb(client):
     Image.fromarray(np.full((8, 8, 3), 128, dtype=np.uint8), "RGB").save(buf, format="JPEG", quality=95)
     dec = decode_image(Spec(kind="image", source=_upload(client, buf.getvalue()), width_m=1e-5), Limits())
     assert dec.kind == "rgb" and abs(int(dec.levels[4, 4, 1]) - 128) <= 2
+
+
+def test_reflective_spectral_exr_is_lit_by_the_illuminant(tmp_path):
+    from service.app.scene_data import build_image_scene
+    from service.app.scene_specs import ImageScene as Spec
+
+    wl = np.arange(400.0, 701.0, 10.0)
+    cube = np.full((2, 2, wl.size), 0.6, dtype=np.float32)
+    cube[1] = 0.2
+    path = tmp_path / "t.exr"
+    OpenEXR.File(
+        {"spectralLayoutVersion": "1.0"}, {f"T.{w:g}nm": np.ascontiguousarray(cube[..., j]) for j, w in enumerate(wl)}
+    ).write(str(path))
+    data = base64.b64encode(path.read_bytes()).decode()
+    scene, info = build_image_scene(Spec(kind="image", data_base64=data, format="exr", width_m=1e-5), Limits())
+    assert "reflective" in info["decoded"] and info["mean_luminance_cd_m2"] == pytest.approx(100.0, rel=1e-9)
+    g = np.arange(400.0, 701.0, 1.0)
+    top = sum(0.6 * b(g) for b in scene.spectral_basis)
+    xyz = colour.sd_to_XYZ(colour.SpectralDistribution(top, g), method="Integration", k=CONSTANT_K_M)
+    # a flat reflectance under D65 has D65's chromaticity (over 400–700 nm); the two rows' luminances are 3 : 1
+    np.testing.assert_allclose(
+        colour.XYZ_to_xy(xyz), colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"], atol=3e-3
+    )
+    assert xyz[1] == pytest.approx(100.0 * 0.6 / 0.4, rel=1e-3)
+
+
+def test_malformed_spectral_channel_is_refused(tmp_path):
+    from service.app.scene_data import build_image_scene
+    from service.app.scene_specs import ImageScene as Spec
+
+    path = tmp_path / "bad.exr"
+    OpenEXR.File({}, {"S0.450.5nm": np.ones((2, 2), dtype=np.float32)}).write(str(path))
+    data = base64.b64encode(path.read_bytes()).decode()
+    with pytest.raises(InputError) as exc:
+        build_image_scene(Spec(kind="image", data_base64=data, format="exr", width_m=1e-5), Limits())
+    assert exc.value.field == "scene.data_base64" and "S0.450.5nm" in exc.value.message

@@ -59,6 +59,7 @@ import zipfile
 import colour
 import numpy as np
 from colour.constants import CONSTANT_K_M
+from colour.io.fichet2021 import PATTERN_FICHET2021, match_groups_to_nm
 
 from service.app.scene_specs import ColorCheckerScene, ImageScene
 from service.app.settings import get_settings
@@ -71,7 +72,9 @@ from service.scenes3d import assets
 
 __all__ = ["build_color_checker", "build_image_scene", "decode_image"]
 
-_SPECTRAL_CHANNEL = re.compile(r"^S0\.(\d+(?:,\d+)?)nm$")
+# channel names of a spectral OpenEXR, matched as colour-science's reader matches them (Fichet et al. 2021)
+_EMISSIVE = re.compile(rf"^S0\.*{PATTERN_FICHET2021}$")
+_REFLECTIVE = re.compile(rf"^T\.*{PATTERN_FICHET2021}$")
 _TRANSFER = {"srgb": "sRGB", "gamma_2.2": "Gamma 2.2", "bt1886": "ITU-R BT.1886"}
 
 
@@ -167,19 +170,37 @@ def _decode_exr(path: str, spec: ImageScene, field: str, limits: Limits) -> Deco
     except Exception as exc:  # noqa: BLE001
         raise InputError(field, f"not a readable OpenEXR file ({type(exc).__name__})") from None
     white = header.get("whiteLuminance")
-    spectral = {}
+    emissive: dict[float, str] = {}
+    reflective: dict[float, str] = {}
     for name in channels:
-        m = _SPECTRAL_CHANNEL.match(name)
-        if m:
-            spectral[float(m.group(1).replace(",", "."))] = name
-        elif name.startswith("S0."):
-            raise InputError(field, f"spectral channel {name[:40]!r} is not S0.<λ>nm with ',' as decimal separator")
-    if spectral:
-        wl = sorted(spectral)
-        first = channels[spectral[wl[0]]].pixels
-        _check_size(first.shape + (len(wl),), field, limits)
-        cube = np.stack([np.asarray(channels[spectral[w]].pixels, dtype=np.float32) for w in wl], axis=-1)
-        return Decoded(cube, "spectral", wavelengths_nm=np.asarray(wl), note="spectral OpenEXR (Fichet et al. 2021)")
+        for pattern, found in ((_EMISSIVE, emissive), (_REFLECTIVE, reflective)):
+            m = pattern.match(name)
+            if m:
+                try:
+                    found[float(match_groups_to_nm(m.group(1).replace(",", "."), m.group(3) or "", m.group(4)))] = name
+                except ValueError:
+                    raise InputError(field, f"spectral channel {name[:40]!r}: unreadable wavelength") from None
+        if name.startswith(("S0.", "T.")) and name not in emissive.values() and name not in reflective.values():
+            raise InputError(
+                field,
+                f"spectral channel {name[:40]!r} is not S0.<λ><unit> / T.<λ><unit> (Fichet et al. "
+                "2021: e.g. S0.550,5nm, ',' as decimal separator)",
+            )
+    for found, kind in ((emissive, "spectral"), (reflective, "reflectance")):
+        if found:
+            wl = sorted(found)
+            if wl[0] < 100 or wl[-1] > 3000:
+                raise InputError(field, f"spectral channels at {wl[0]:g}–{wl[-1]:g} nm: expected 100–3000 nm")
+            first = channels[found[wl[0]]].pixels
+            _check_size(first.shape + (len(wl),), field, limits)
+            cube = np.stack([np.asarray(channels[found[w]].pixels, dtype=np.float32) for w in wl], axis=-1)
+            what = "emissive S0" if kind == "spectral" else "reflective T"
+            return Decoded(
+                cube,
+                kind,
+                wavelengths_nm=np.asarray(wl),
+                note=f"spectral OpenEXR, {what} channels (Fichet et al. 2021)",
+            )
     if all(c in channels for c in "RGB"):
         _check_size(channels["R"].pixels.shape + (3,), field, limits)
         rgb = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in "RGB"], axis=-1)
@@ -188,7 +209,9 @@ def _decode_exr(path: str, spec: ImageScene, field: str, limits: Limits) -> Deco
         y = np.asarray(channels["Y"].pixels, dtype=np.float32)
         _check_size(y.shape, field, limits)
         return Decoded(y, "grey", white_luminance=None if white is None else float(white), note="OpenEXR Y")
-    raise InputError(field, f"the OpenEXR file has no Y, R/G/B or S0.<λ>nm channels (has {', '.join(channels)})")
+    raise InputError(
+        field, f"the OpenEXR file has no Y, R/G/B, S0.<λ>nm or T.<λ>nm channels (has {', '.join(channels)[:200]})"
+    )
 
 
 def _decode_array(data: bytes, fmt: str, spec: ImageScene, field: str, limits: Limits) -> Decoded:
@@ -331,6 +354,13 @@ def mallett_basis(illuminant: spectra.Spectrum) -> tuple[spectra.Spectrum, ...]:
     )
 
 
+def _lit(reflectance: spectra.Spectrum, e: spectra.Spectrum) -> spectra.Spectrum:
+    """reflectance(λ)·E(λ) on the union of both grids within the reflectance's support (W·sr⁻¹·m⁻²·nm⁻¹ per unit)."""
+    w = reflectance.wavelengths_nm
+    grid = np.union1d(w, e.wavelengths_nm[(e.wavelengths_nm > w[0]) & (e.wavelengths_nm < w[-1])])
+    return spectra.Spectrum(grid, reflectance(grid) * e(grid), name=reflectance.name)
+
+
 def _hat_basis(wl: np.ndarray) -> tuple[spectra.Spectrum, ...]:
     """Piecewise-linear interpolation between band centres: one hat spectrum per band (W·sr⁻¹·m⁻²·nm⁻¹ per level)."""
     out = []
@@ -356,7 +386,13 @@ def build_image_scene(spec: ImageScene, limits: Limits) -> tuple[EngineImage, di
         recon = make_filter(spec.reconstruction.name, **spec.reconstruction.params)
     except (ValueError, TypeError) as exc:
         raise InputError("scene.reconstruction", str(exc)) from None
-    if dec.kind == "spectral":
+    if dec.kind == "reflectance":
+        if spec.mean_luminance_cd_m2 is None:
+            raise InputError("scene.mean_luminance_cd_m2", "a reflective (T) spectral image needs a mean luminance")
+        e = _illuminant(spec.illuminant, "scene.illuminant")
+        basis = tuple(_lit(b, e) for b in _hat_basis(np.asarray(dec.wavelengths_nm, dtype=np.float64)))
+        colour_model = f"spectral reflectance: {len(basis)} bands, lit by {spec.illuminant}"
+    elif dec.kind == "spectral":
         basis = _hat_basis(np.asarray(dec.wavelengths_nm, dtype=np.float64))
         colour_model = (
             f"spectral: {len(basis)} bands {dec.wavelengths_nm[0]:g}–{dec.wavelengths_nm[-1]:g} nm, "

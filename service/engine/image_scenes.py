@@ -124,6 +124,12 @@ class ImageScene(Scene):
         """True when the reconstruction is the box of radius ½ (pixels as squares): box means are exact."""
         return isinstance(self.reconstruction, Box) and self.reconstruction.radius == 0.5
 
+    #: how the planner's exact area integral is done (plan.dimensions.area.reason)
+    box_integral_reason = (
+        "exact area mean of the box-reconstructed image over each aperture: four values of its summed-area "
+        "table (Crow 1984), streamed in bands of rows"
+    )
+
     @property
     def extent_m(self) -> tuple[float, float]:
         """(width, height) of the image on the scene plane, metres."""

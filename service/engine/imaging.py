@@ -294,7 +294,10 @@ def plan_imaging(
     if method == "exact" and not closed:
         raise ValueError("no closed-form box integral for this scene, optics and shutter")
     if closed:
-        p.status["area"], p.reason["area"] = "exact", "closed-form box integral of the scene over each aperture"
+        p.status["area"], p.reason["area"] = (
+            "exact",
+            getattr(inner, "box_integral_reason", "closed-form box integral of the scene over each aperture"),
+        )
         p.area_closed_form = True
     else:
         why = "no closed form for this scene/optics" if planner else "planner off"
