@@ -4,7 +4,7 @@
 No Docker daemon is needed: ``buildah bud --isolation chroot`` builds the Dockerfile and ``buildah run
 --isolation chroot --network host`` runs the image's commands (the recipe is in docs/deployment.md). Steps:
 
-1. tools: buildah and debootstrap (installed with apt when missing and run as root with ``--install``), and the
+1. tools: buildah and debootstrap (installed with apt when missing and run as root, unless ``--no-install``), and the
    ``default_ulimits`` of /etc/containers/containers.conf (written when missing and run as root);
 2. base image: ``python:3.11-slim-bookworm`` is used when the container storage has it; otherwise a stand-in
    of the same shape is made from Debian's packages with debootstrap and kept in the storage under that name,
@@ -141,9 +141,7 @@ def ensure_tools(install: bool) -> bool:
         )
         missing = [t for t in ("buildah", "debootstrap") if shutil.which(t) is None]
     if missing:
-        log(
-            f"SKIP: {' and '.join(missing)} not installed (apt-get install buildah debootstrap, or run as root with --install)"
-        )
+        log(f"SKIP: {' and '.join(missing)} not installed (apt-get install buildah debootstrap, or run this as root)")
         return False
     ensure_ulimits()
     return True
@@ -594,7 +592,7 @@ def main(argv: list[str] | None = None) -> int:
         help="git revision to build (default: the checkout, with uncommitted changes to tracked files)",
     )
     ap.add_argument(
-        "--install", action="store_true", help="apt-get install buildah and debootstrap when missing (root)"
+        "--no-install", action="store_true", help="do not apt-get install buildah and debootstrap when missing"
     )
     ap.add_argument("--rebuild-base", action="store_true", help="make the debootstrap stand-in base image again")
     ap.add_argument("--no-layers", action="store_true", help="build without the layer cache")
@@ -615,7 +613,7 @@ def main(argv: list[str] | None = None) -> int:
     containers: list[Container] = []
     try:
         with step("tools"):
-            if not ensure_tools(args.install):
+            if not ensure_tools(not args.no_install):
                 summary["skipped"] = "buildah or debootstrap not installed"
                 return SKIP
             summary["storage"] = choose_storage(args.storage)
