@@ -484,6 +484,8 @@ def check_api(
 ) -> None:
     port = free_port()
     env = {"SENSORIUM_HOST": "127.0.0.1", "SENSORIUM_PORT": str(port), "SENSORIUM_ROLE_FILE": "/tmp/sensorium-role-api"}
+    # small integration tiles, so that TILED (below) is split into tile tasks over the workers
+    env["SENSORIUM_TILE_SAMPLES"] = str(TILE_SAMPLES)
     if scheduler:
         env["SENSORIUM_DASK_SCHEDULER"] = scheduler
     argv = [*(cfg.get("Entrypoint") or []), *(cfg.get("Cmd") or [])]
@@ -546,6 +548,13 @@ def check_api(
     check(r.stdout.strip() == "", f"nothing under /home/{user} or /data belongs to another user: {r.stdout.strip()!r}")
 
 
+TILE_SAMPLES = 16384
+TILED = {  # 96 × 96 × 16 = 147 456 samples: over the 8 tiles' worth below which a job runs whole on one worker
+    "scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0},
+    "sensor": {"kind": "ccd", "rows": 96, "columns": 96, "pitch_m": 5e-6, "fill_factor": 1.0},
+    "sampling": {"sampler": "jittered", "samples_per_pixel": 16, "seed": 2, "method": "monte_carlo"},
+    "output_quantity": "filtered_radiance",
+}
 RETINA = {
     "scene": {"kind": "grating", "frequency_cycles_per_m": 3000},
     "sensor": {"kind": "retina", "field_deg": [0.25, 0.25], "center_ecc_deg": [3, 0]},
@@ -554,9 +563,10 @@ RETINA = {
 
 
 def check_job(base: str, scheduler: str | None, workers: int) -> None:
-    """Jobs through the API on the cluster: a tiled zone-plate capture and a cone-mosaic capture (a whole-job
-    task), each polled to ``succeeded``; the result's EXR is the synchronous endpoint's, byte for byte."""
-    for name, request in (("zone plate", CAPTURE), ("retina", RETINA)):
+    """Jobs through the API on the cluster: a small zone plate (one task), a zone plate split into tile tasks,
+    a cone-mosaic capture, each polled to ``succeeded``; the result's EXR is the synchronous endpoint's, byte for
+    byte."""
+    for name, request in (("zone plate", CAPTURE), ("tiled zone plate", TILED), ("retina", RETINA)):
         st, headers, body = http("POST", f"{base}/v1/jobs", {"kind": "capture", "request": request})
         check(st == 202, f"POST /v1/jobs ({name} capture): {st} {body[:300]!r}")
         job = json.loads(body)
@@ -567,6 +577,9 @@ def check_job(base: str, scheduler: str | None, workers: int) -> None:
             st, _, body = http("GET", base + location)
             job = json.loads(body)
         check(job.get("state") == "succeeded", f"the {name} job succeeded: {json.dumps(job)[:600]}")
+        if request is TILED:
+            tiles = (job.get("progress") or {}).get("tiles", 0)
+            check(tiles > 8, f"the {name} job was split into tile tasks: {job.get('progress')}")
         st, _, mine = http("GET", f"{base}{location}/result?format=exr")
         check(st == 200 and len(mine) > 0, f"GET {location}/result?format=exr: {st}, {len(mine)} bytes")
         st, _, sync = http("POST", f"{base}/v1/captures?format=exr", request)
