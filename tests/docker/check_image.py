@@ -422,6 +422,10 @@ def check_roles(c: Container, cfg: dict, hc: list[str], user_uid: int) -> str:
     sched_port, sched_http = free_port(), free_port()
     address = f"tcp://127.0.0.1:{sched_port}"
     entry = cfg.get("Entrypoint") or []
+    r = c.run([*entry, "worker"], timeout=60)
+    check(
+        r.returncode == 2 and "scheduler's address" in r.stderr, f"a worker without an address is refused: {r.stderr}"
+    )
     s_env = {"SENSORIUM_ROLE_FILE": "/tmp/sensorium-role-scheduler"}
     sched_argv = [*entry, "scheduler", "--host", "127.0.0.1", "--port", str(sched_port)]
     sched = c.start("scheduler", [*sched_argv, "--dashboard-address", f"127.0.0.1:{sched_http}"], s_env)
