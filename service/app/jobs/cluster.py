@@ -14,7 +14,7 @@ from collections.abc import Iterator
 import dask
 from distributed import Client, LocalCluster
 
-from service.app.jobs.tasks import range_task
+from service.app.jobs.tasks import range_task, warm_worker
 from service.app.jobs.tiles import CancelToken, Mapper, TileRange
 
 __all__ = ["Cluster", "dask_mapper", "local_cluster"]
@@ -50,6 +50,12 @@ class Cluster:
             self.local = local_cluster(n)
             self.client = Client(self.local, set_as_default=False)
         self.address = self.client.scheduler.address
+
+    def warm(self) -> None:
+        """Warm every worker's compiled kernels, one worker after the other (see
+        :func:`service.app.jobs.tasks.warm_worker`)."""
+        for worker in self.client.scheduler_info(n_workers=-1).get("workers", {}):
+            self.client.run(warm_worker, workers=[worker])
 
     def workers(self) -> int:
         """Workers connected now (asks the scheduler)."""

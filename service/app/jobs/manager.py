@@ -137,6 +137,7 @@ class JobService:
         try:
             self._cluster = Cluster(self.settings.dask_scheduler, self.settings.dask_workers)
             self.workers = self._cluster.workers()
+            self._cluster.warm()
         except Exception as exc:  # noqa: BLE001  (reported by health and in failed jobs)
             log.exception("cannot start the Dask cluster")
             self._cluster_error = f"cannot reach the Dask cluster: {exc}"

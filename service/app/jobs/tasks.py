@@ -14,10 +14,11 @@ import time
 from service.app.jobs.kinds import run_kind, summary_of
 from service.app.jobs.tiles import TileRange, integrate_range
 from service.app.settings import get_settings
+from service.engine import kernels
 from service.engine.errors import InputError
 from service.engine.limits import Limits
 
-__all__ = ["error_body", "pack_result", "range_task", "run_task"]
+__all__ = ["error_body", "pack_result", "range_task", "run_task", "warm_worker"]
 
 
 def error_body(exc: InputError) -> dict:
@@ -52,3 +53,10 @@ def run_task(kind: str, request: dict, limits: dict) -> dict:
 def range_task(integrand, sampler, r: TileRange) -> dict:
     """The integrator's moments of one range of photosites (:func:`service.app.jobs.tiles.integrate_range`)."""
     return integrate_range(integrand, sampler, r)
+
+
+def warm_worker() -> float:
+    """Compile (or load from numba's on-disk cache) the compiled kernels in this worker process before its
+    first job; the cluster runs it on one worker at a time, so no two processes write numba's cache at once.
+    Returns the seconds it took."""
+    return kernels.warm_up()
