@@ -339,3 +339,53 @@ def test_health_reports_the_cluster(make_jobs_app):
     assert h["status"] == "ok"
     assert h["jobs"]["cluster"] == "ready" and h["jobs"]["workers"] == 2 and h["jobs"]["queued"] == 0
     assert h["slots"]["total"] >= 1
+
+
+LENS_CAPTURE = {
+    **copy.deepcopy(SLOW_CAPTURE),
+    "optics": {"kind": "thin_lens", "focal_length_m": 0.01, "f_number": 2.8, "scene_distance_m": 1.0},
+}  # 2048² × 32 spp through a lens: the numpy path, tile by tile, for a minute or more
+
+
+def test_synchronous_request_stops_at_its_deadline(make_jobs_app, assert_problem):
+    client, _ = make_jobs_app(request_deadline_s=0.5, sync_max_samples=1 << 30)
+    t0 = time.monotonic()
+    r = client.post("/v1/captures?format=exr", json=LENS_CAPTURE)
+    assert_problem(r, 503, "request")
+    assert "request_deadline_s" in r.json()["detail"][0]["message"]
+    assert time.monotonic() - t0 < 15
+
+
+def test_client_disconnect_stops_a_synchronous_request(make_jobs_app):
+    import asyncio
+
+    client, _ = make_jobs_app(sync_max_samples=1 << 30)
+    body = json.dumps(LENS_CAPTURE).encode()
+    scope = {
+        "type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST", "scheme": "http",
+        "path": "/v1/captures", "raw_path": b"/v1/captures", "root_path": "", "query_string": b"format=exr",
+        "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())],
+        "server": ("127.0.0.1", 8000), "client": ("127.0.0.1", 5000),
+    }  # fmt: skip
+    sent = []
+
+    async def run():
+        messages = [{"type": "http.request", "body": body, "more_body": False}]
+
+        async def receive():
+            if messages:
+                return messages.pop()
+            await asyncio.sleep(0.5)  # the client goes away half a second in
+            return {"type": "http.disconnect"}
+
+        async def send(message):
+            sent.append(message)
+
+        await client.app(scope, receive, send)
+
+    t0 = time.monotonic()
+    asyncio.run(run())
+    assert time.monotonic() - t0 < 15
+    start = next(m for m in sent if m["type"] == "http.response.start")
+    assert start["status"] == 503
+    assert b"client disconnected" in b"".join(m.get("body", b"") for m in sent)
