@@ -193,3 +193,22 @@ def test_metric_endpoints_json_png_and_refusals():
         assert r.status_code == 422, (path, r.text)
         fields = [e["field"] for e in r.json()["detail"]]
         assert any(f.startswith(field) for f in fields), (field, r.json())
+
+
+def test_esfr_of_a_rendered_bayer_capture_measures_its_luminance():
+    body = {
+        "capture": {
+            "scene": {**EDGE, "spectrum": {"kind": "illuminant", "name": "D65", "luminance_cd_m2": 100}},
+            "sensor": {"preset": "imx363", "rows": 64, "columns": 64},
+            "output_quantity": "rendered",
+            "pipeline": {"raw": "electrons", "demosaic": "bilinear"},
+        }
+    }
+    res = sfr(body, Limits())
+    s = res.sfr
+    assert res.reference_mtf is None  # demosaicing has no closed form here
+    box = box_pixel_mtf(s.frequencies_cy_px, 1.0, s.edge_angle_deg)
+    # bilinear interpolation blurs: the rendered luminance's MTF lies below the photosites' own at mid frequencies
+    i = np.searchsorted(s.frequencies_cy_px, 0.25)
+    assert s.mtf[i] < box[i] and s.mtf[0] == pytest.approx(1.0)
+    assert 0.1 < s.mtf50_cy_px < 0.6

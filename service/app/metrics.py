@@ -203,12 +203,29 @@ def sfr(request, limits: Limits) -> SFRResult:
     reference = ref_name = None
     pitch: float | None
     side: float | None
-    if req.capture is not None:
+    if req.capture is not None and (req.capture.output_quantity == "rendered" or req.capture.pipeline is not None):
+        # a rendered capture (e.g. of a Bayer sensor): the e-SFR of its luminance Y; demosaicing has no closed form
+        if req.capture.sensor.kind != "ccd":
+            raise InputError("capture.sensor.kind", "the metrics measure CCD captures")
+        res = capture(req.capture, limits, output_format="exr")
+        assert isinstance(res, RenderedCaptureResult)
+        to_xyz = output_to_xyz({"srgb": "sRGB", "display_p3": "Display P3", "xyz": None}[res.output])
+        image, pitch, field, side = (
+            (res.mean @ to_xyz.T)[..., 1],
+            float(res.request["sensor"]["pitch_m"]),
+            "capture",
+            None,
+        )
+    elif req.capture is not None:
         res = _linear_capture(req.capture, limits)
         ccd = build_ccd(req.capture.sensor)
         image, pitch, field = res.mean, ccd.pitch_m, "capture"
         if len(ccd.class_names) > 1:
-            raise InputError("capture.sensor.cfa", "the e-SFR measures one channel: use a monochrome sensor")
+            raise InputError(
+                "capture.sensor.cfa",
+                "the e-SFR of a raw colour mosaic mixes channels: use a monochrome sensor, or output_quantity "
+                '"rendered" (the e-SFR of the rendered luminance)',
+            )
         side = float(np.sqrt(ccd.effective_fill_factor))
     else:
         assert req.image is not None
