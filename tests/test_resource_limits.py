@@ -265,6 +265,13 @@ def test_dart_pattern_of_a_million_points_is_refused_before_running(client, asse
     assert_problem(client.post("/v1/sampling/patterns", json=body), 413, "radius")
 
 
+def test_aliasing_with_a_huge_chirp_rate_is_refused_at_once(client, assert_problem):
+    """k = 1e16 rad/m² at a 1 m pitch: the refinement search counted up to ~10¹⁶ before the limit check (found by
+    Schemathesis: a request still running after 9 minutes); now 413 naming output_grid."""
+    body = {"zone_plate": {"k": 1e16, "pitch_m": 1.0}, "images": False}
+    assert_problem(client.post("/v1/analysis/aliasing", json=body), 413, "output_grid")
+
+
 def test_cost_model_admits_what_the_fast_generators_can_do():
     lim = Limits()
     assert poisson.work_units("cells", lim.max_pattern_points) <= lim.max_pattern_work

@@ -68,12 +68,13 @@ def _worst_requests() -> list[tuple[str, str, dict | bytes, dict]]:
             {},
         ),
         (
-            "display of a 2048² PNG at max_display_pixels",
+            "display of a 2048² PNG at max_display_pixels (oversampling 2: 4096² outputs, max_photosites)",
             "/v1/displays?format=exr",
             {
                 "image": {"data_base64": base64.b64encode(_png(2048, 2048)).decode(), "format": "png"},
                 "display": {"kind": "sample_and_hold"},
                 "oversampling": 2,
+                "sampling": {"samples_per_pixel": 8},
             },
             {},
         ),
@@ -109,7 +110,7 @@ def _worst_requests() -> list[tuple[str, str, dict | bytes, dict]]:
         (
             "Poisson cells of 1 M points at max_pattern_points",
             "/v1/sampling/patterns",
-            {"sampler": "poisson_disk", "method": "cells", "count": 1 << 20, "include_points": False, "f_max": 8},
+            {"sampler": "poisson_disk", "method": "cells", "count": 1 << 20, "include_points": False, "f_max": 4},
             {},
         ),
         (

@@ -498,9 +498,8 @@ def aliasing_decomposition(
         raise InputError(field_prefix + "sample_grid", "sample_grid needs at least 4 samples per axis")
     Qx, Qy = Mx // nx, My // ny
     fmax = 0.0 if max_frequency is None else float(max_frequency)
-    p = 1
-    while fmax >= min(Qx, Qy) * p - 0.5:
-        p += 1
+    # the smallest refinement p ≥ 1 with fmax < min(Q)·p − 1/2, in closed form (a loop ran ~k steps for a huge k)
+    p = max(1, math.floor((fmax + 0.5) / min(Qx, Qy)) + 1) if math.isfinite(fmax) else 1 << 62
     if (Mx * p) * (My * p) > limits.max_analysis_pixels:
         raise LimitError(
             field_prefix + "output_grid",
