@@ -416,7 +416,7 @@ def test_high_spp_capture_runs_under_a_memory_cap():
             "scene": {"kind": "checkerboard"},
             "sensor": {"kind": "ccd"},
             "output_quantity": "dn",
-            "shutter": {"open_s": 9.6e-90, "line_delay_s": 0.4538},
+            "shutter": {"open_s": 0.0, "line_delay_s": 0.4538},  # 9.6e-90 in the report: now refused (issue 16.6)
             "optics": {"kind": "thin_lens", "f_number": 2.8, "diffraction": False, "scene_distance_m": 997966256.5},
             "exposure_s": 1925.78,
             "sampling": {"samples_per_pixel": 35563, "planner": False},
