@@ -29,7 +29,7 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 BASE = {
     "scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0},
-    "sensor": {"kind": "ccd", "rows": 384, "columns": 384, "pitch_m": 5e-6, "fill_factor": 1.0},
+    "sensor": {"kind": "ccd", "rows": 768, "columns": 768, "pitch_m": 5e-6, "fill_factor": 1.0},
     "sampling": {"sampler": "jittered", "samples_per_pixel": 16, "seed": 1, "method": "monte_carlo"},
     "output_quantity": "filtered_radiance",
 }
@@ -119,7 +119,11 @@ def test_kill_9_at_random_points(tmp_path):
                     assert r.status_code == 202, r.text
                     ids[r.json()["id"]] = n
                     n += 1
-                deadline = time.monotonic() + rng.uniform(0.5, 6.0)  # a random moment: mid-job or mid-write
+                # a random moment once a job runs: mid-job or mid-write
+                deadline = time.monotonic() + 30
+                while time.monotonic() < deadline and not c.get("/v1/jobs?state=running").json()["jobs"]:
+                    time.sleep(0.05)
+                deadline = time.monotonic() + rng.uniform(0.0, 3.0)
                 while time.monotonic() < deadline:
                     for job in c.get("/v1/jobs?state=succeeded&limit=1000").json()["jobs"]:
                         if job["id"] not in served:
