@@ -265,7 +265,8 @@ def test_retention_by_bytes_and_age(make_jobs_app):
     views = sorted((wait_for(client, i) for i in ids), key=lambda v: v["finished_s"])
     oldest, *newer = [v["id"] for v in views]
     object.__setattr__(jobs.settings, "retention_max_bytes", sum(v["result"]["bytes"] for v in views[1:]))
-    assert jobs.apply_retention() == {"deleted": 0, "evicted": 1}
+    # a runner applies retention as it finishes, so the eviction may already have been made by it: check the state
+    jobs.apply_retention()
     assert client.get(f"/v1/jobs/{oldest}").json()["result"]["status"] == "evicted"  # the oldest went first
     assert client.get(f"/v1/jobs/{oldest}/result").status_code == 410
     assert client.get(f"/v1/jobs/{newer[1]}/result").status_code == 200

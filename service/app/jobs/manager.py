@@ -69,6 +69,7 @@ class JobService:
         self.store = JobStore(settings.jobs_db or os.path.join(data_dir, "jobs.sqlite3"))
         self.results = ResultStore(os.path.join(data_dir, "results"))
         self._lock = threading.RLock()
+        self._retention_lock = threading.Lock()  # one retention pass at a time (runners call it as they finish)
         self._wake = threading.Condition(self._lock)
         self._queue: deque[str] = deque()
         self._live: dict[str, _Live] = {}
@@ -656,7 +657,12 @@ class JobService:
     # ------------------------------------------------------------------ retention
     def apply_retention(self) -> dict:
         """Delete finished jobs older than ``retention_age_s``; then, while the stored results exceed
-        ``retention_max_bytes``, evict the oldest result (its record stays, saying ``evicted``)."""
+        ``retention_max_bytes``, evict the oldest result (its record stays, saying ``evicted``). Passes are
+        serialised: two runners finishing together must not both count the same result."""
+        with self._retention_lock:
+            return self._apply_retention()
+
+    def _apply_retention(self) -> dict:
         deleted = evicted = 0
         for rec in self.store.finished_before(time.time() - self.settings.retention_age_s):
             self._delete(rec)
