@@ -191,12 +191,6 @@ MAX_SAMPLES_CAPTURE = {
 }
 
 
-@pytest.mark.xfail(
-    reason="the synchronous path runs the jobs' TiledIntegrator (service/app/jobs/tiles.py), whose tiles are "
-    "bounded in photosites, not samples: one tile of 1024 photosites × 65536 samples is 2 GiB (issue 16.1 for "
-    "that integrator); the service answers 413 (MemoryError) and survives",
-    strict=False,
-)
 def test_capture_at_max_samples_under_a_memory_cap(tmp_path):
     """The issue's limit case (2048 photosites × 65 536 spp through a thin lens) must be a 200 under the cap."""
     env = {"SENSORIUM_SYNC_MAX_SAMPLES": str(1 << 27), "SENSORIUM_REQUEST_DEADLINE_S": "600"}
