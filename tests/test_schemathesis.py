@@ -73,7 +73,8 @@ def run_schemathesis(url: str, report: Path, max_examples: int, max_time_s: int)
         "--report-json-path",
         str(report),
     ]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=max_time_s + 300)
+    # run in the report's directory: Schemathesis keeps a .schemathesis/ cache in its working directory
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=max_time_s + 300, cwd=report.parent)
     (report.parent / "schemathesis.txt").write_text(out.stdout + out.stderr)
     assert report.exists(), out.stdout[-3000:] + out.stderr[-3000:]
     return json.loads(report.read_text())
