@@ -128,7 +128,7 @@ def capture(
                 "std_error is the Monte Carlo error of the expected value, not the sensor's temporal noise"
             )
     t3 = time.perf_counter()
-    if not np.all(np.isfinite(mean)):  # issue 16.6: a 200 never carries NaN in the quantity asked for
+    if not np.all(np.isfinite(mean)):  # a 200 never carries NaN in the quantity asked for
         raise InputError(
             "body",
             f"the {quantity} are not finite for this request (a product or quotient of its magnitudes over- or "

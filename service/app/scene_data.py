@@ -156,7 +156,7 @@ def _decode_exr(path: str, spec: ImageScene, field: str, limits: Limits) -> Deco
     # OpenEXR is an optional heavy dependency: imported only to decode an image scene
     import OpenEXR  # noqa: PLC0415
 
-    try:  # the header first: channels × pixels are bounded before anything is decoded (issue 16.2)
+    try:  # the header first: channels × pixels are bounded before anything is decoded
         head = OpenEXR.File(path, header_only=True).header()
         (x0, y0), (x1, y1) = head["dataWindow"]
         n_channels = len(head.get("channels") or [])
@@ -286,7 +286,7 @@ def decode_image(spec: ImageScene, limits: Limits) -> Decoded:
             if path:
                 dec = _decode_exr(path, spec, field, limits)
             else:
-                tmp = assets.scratch_path(".exr")  # inside the service's directory (issue 16.4)
+                tmp = assets.scratch_path(".exr")  # inside the service's directory
                 try:
                     with open(tmp, "wb") as fh:
                         fh.write(data)
