@@ -132,7 +132,8 @@ def _ids(bs):
     ]
 
 
-EXAMPLES = blocks()
+EXAMPLES = [b for b in blocks() if "/v1/jobs" not in b]  # the job example needs a Dask cluster: see below
+JOB_EXAMPLES = [b for b in blocks() if "/v1/jobs" in b]
 
 
 @pytest.fixture(scope="module")
@@ -165,10 +166,29 @@ def test_readme_example_runs_and_is_neither_blank_nor_saturated(setup, block, mo
         assert np.all(np.isfinite(r.mean)) and r.mean.max() > 0
         assert not [w for w in r.plan["warnings"] if w["code"] == "clipped"]
         return
-    if "/v1/jobs" in block:
-        pytest.skip("asynchronous jobs (two 2048² captures, polled): run by tests/test_jobs*.py")
     env: dict = {}
     cmds = [c for c in commands(block) if c.startswith(("curl", "ID="))]
     assert cmds, block
     for cmd in cmds:
         run_curl(client, cmd, files, env)
+
+
+def test_readme_job_example_runs_on_the_real_job_service(make_jobs_app):
+    """The README's sweep (two 2048² captures) submitted, polled and fetched as it says, on a real Dask cluster."""
+    from jobs_support import wait_for
+
+    assert JOB_EXAMPLES, "the README has no job example"
+    post = next(c for c in commands(JOB_EXAMPLES[0]) if c.startswith("curl") and "-d" in c)
+    args = shlex.split(post)
+    body = json.loads(args[args.index("-d") + 1])
+    client, _ = make_jobs_app()
+    r = client.post("/v1/jobs", json=body)
+    assert r.status_code == 202 and r.headers["location"] == f"/v1/jobs/{r.json()['id']}", r.text
+    done = wait_for(client, r.json()["id"], timeout_s=900)
+    assert done["state"] == "succeeded", done
+    assert len(done["children"]) == len(body["sweep"]["sensor.pitch_m"])
+    for child in done["children"]:
+        url = f"/v1/jobs/{child['id']}/result?format=exr"
+        got = client.get(url)
+        assert got.status_code == 200, got.text[:400]
+        check_not_blank_nor_saturated(got.content, "exr", url)
