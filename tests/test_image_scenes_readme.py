@@ -173,6 +173,7 @@ def test_readme_example_runs_and_is_neither_blank_nor_saturated(setup, block, mo
         run_curl(client, cmd, files, env)
 
 
+@pytest.mark.slow  # two 2048² captures on the cluster: kept out of the default suite's job tests' time
 def test_readme_job_example_runs_on_the_real_job_service(make_jobs_app):
     """The README's sweep (two 2048² captures) submitted, polled and fetched as it says, on a real Dask cluster."""
     from jobs_support import wait_for
