@@ -1,4 +1,4 @@
-"""Property-based contract test of the whole HTTP API with Schemathesis (issue 16, "Done when").
+"""Property-based contract test of the whole HTTP API with Schemathesis.
 
 The real service runs as a child process (uvicorn, ``python -m service serve``); ``schemathesis run`` generates
 requests from ``GET /openapi.json`` for every operation (examples, coverage, fuzzing and stateful phases, all
@@ -54,14 +54,20 @@ def run_schemathesis(url: str, report: Path, max_examples: int, max_time_s: int)
         url + "/openapi.json",
         "--checks",
         "all",
+        # DELETE of a queued or running job cancels it and keeps its record (tests/schemathesis.toml says why);
+        # "--checks all" would turn the check back on over the config file's "enabled = false"
+        "--exclude-checks",
+        "use_after_free",
         "--max-examples",
         str(max_examples),
         "--seed",
         str(SEED),
         "--max-time",
         str(max_time_s),
+        # one worker: Hypothesis describes filter lambdas with ast.parse, which is not thread-safe on CPython
+        # 3.11 ("SystemError: AST constructor recursion depth mismatch", python/cpython#106905)
         "--workers",
-        "2",
+        "1",
         "--request-timeout",
         "600",
         "--generation-database",
