@@ -40,7 +40,7 @@ def child(side: int, spp: int, kernels: bool) -> None:
     limits = Limits(max_photosites=side * side, max_samples=max(2**27, side * side * spp), compiled_kernels=kernels)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
-    res = capture(req, limits)
+    res = capture(req, limits, output_format="exr")  # as POST /v1/captures?format=exr
     t1 = time.perf_counter()
     data = encode(res, "exr")
     t2 = time.perf_counter()

@@ -24,6 +24,7 @@ from service.app.results import CaptureResult, RetinaCaptureResult
 from service.app.retina import capture_retina
 from service.app.settings import get_settings
 from service.app.validation import validated
+from service.engine.bands import rms
 from service.engine.errors import InputError
 from service.engine.limits import Limits
 from service.engine.shutter import Shutter
@@ -44,7 +45,10 @@ def capture(
     request : CaptureRequest or dict
     limits : Limits, optional
     output_format : "json", "exr", "png" or None
-        Used only to refuse outputs too large for the format before computing.
+        Used to refuse outputs too large for the format before computing; "exr" (float32 channels) also
+        gives float32 ``mean`` and ``std_error`` — the float64 values rounded once, so the file's bytes are the
+        same — and no per-photosite ``std_error_dof`` (its summary stays in the plan), which is what keeps a
+        large capture's memory bounded.
     """
     t0 = time.perf_counter()
     limits = limits or get_settings()
@@ -85,6 +89,9 @@ def capture(
     if quantity == "photons":
         responses = band_indicators(responses)
     diffraction = bool(getattr(req.optics, "diffraction", False))
+    # float32 outputs straight from the integrator only where nothing is computed from them afterwards
+    to_f32 = output_format == "exr" and pipe is None
+    f32_early = to_f32 and quantity == "filtered_radiance"
     t1 = time.perf_counter()
     est, plan, t_int = run_imaging(
         scene,
@@ -96,6 +103,7 @@ def capture(
         limits,
         diffraction=diffraction,
         contact=req.optics is None,
+        dtype=np.float32 if f32_early else np.float64,
     )
     if three_d:
         scene.annotate_plan(plan, responses)
@@ -134,6 +142,12 @@ def capture(
             f"the {quantity} are not finite for this request (a product or quotient of its magnitudes over- or "
             "underflows double precision); bring lengths, times and levels to physical ranges",
         )
+    dof = None if est.dof is None else np.asarray(est.dof).reshape(shape)
+    rmse = getattr(est, "rmse", None) if mean.dtype == np.float32 else None
+    if to_f32:
+        if rmse is None:
+            rmse = rms(se)  # from the float64 errors, as the float64 result computes it
+        mean, se, dof = mean.astype(np.float32, copy=False), se.astype(np.float32, copy=False), None
     result = CaptureResult(
         quantity=quantity,
         units=QUANTITY_UNITS[quantity],
@@ -143,7 +157,8 @@ def capture(
         timing_s=t3 - t0,
         request=req.model_dump(mode="json"),
         timings_s={"setup": t1 - t0, "integrate": t_int, "sensor": t3 - t2, "total": t3 - t0},
-        std_error_dof=None if est.dof is None else np.asarray(est.dof).reshape(shape),
+        std_error_dof=dof,
+        std_error_rms=rmse,
     )
     return result if pipe is None else render_capture(result, sensor, pipe, t0)
 

@@ -16,6 +16,7 @@ from contextvars import ContextVar
 
 import numpy as np
 
+from service.engine.bands import BAND_PHOTOSITES, BandedEstimate, integrate_plan_area_banded
 from service.engine.errors import InputError, LimitError
 from service.engine.imaging import make_integrand, plan_imaging
 from service.engine.integrator import integrate_function
@@ -132,14 +133,16 @@ def _error_model(sampler, n, r, plan_dims, pooled: bool = True):
 
 def _dof_summary(est, plan_dims, sampler):
     dof = getattr(est, "dof", None)
-    if plan_dims == 0 or sampler.deterministic or dof is None:
+    if plan_dims == 0 or sampler.deterministic:
         return None
+    if dof is None:  # integrated in bands: summarised there, the per-photosite values not kept
+        return est.dof_summary if isinstance(est, BandedEstimate) else None
     d = np.asarray(dof, dtype=np.float64)
     se = np.asarray(est.std_error, dtype=np.float64)
     d = d[np.isfinite(d) & (se > 0)]  # where the error is exactly 0 its dof says nothing
     if d.size == 0:
         return None
-    return {"min": float(d.min()), "median": float(np.median(d)), "max": float(d.max())}
+    return {"min": float(d.min()), "median": float(np.median(d, overwrite_input=True)), "max": float(d.max())}
 
 
 def integrate_plan(
@@ -156,8 +159,12 @@ def integrate_plan(
     channels: int = 1,
     rel_floor: float | None = None,
     seed_offset: int = 0,
+    dtype=np.float64,
 ):
     """Integrate a made plan with the generic integrator.
+
+    ``dtype`` float32 asks for float32 ``mean`` and ``std_error`` where the compiled kernel integrates in bands
+    (a request whose output is float32 anyway); the other paths return float64.
 
     Returns ``(estimate, info)``; ``info`` has n (samples per photosite per round), r (replicates), adaptive,
     sampler and the seconds spent integrating.  Where every dimension is exact the std_error is set to 0.
@@ -182,7 +189,14 @@ def integrate_plan(
     est = None
     override = _INTEGRATOR.get()
     fused = limits.compiled_kernels and not adaptive and iplan.dims > 0
-    if fused and not getattr(override, "exclusive", False):  # the fused kernel where it applies
+    banded = np.dtype(dtype) == np.float32 or sites.count > BAND_PHOTOSITES
+    if fused and banded and not getattr(override, "exclusive", False):  # large grids: in bands of rows
+        est = integrate_plan_area_banded(
+            scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
+            output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
+            dtype=dtype,
+        )  # fmt: skip
+    elif fused and not getattr(override, "exclusive", False):  # the fused kernel where it applies
         est = integrate_plan_area(
             scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
             output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
@@ -251,11 +265,13 @@ def run_imaging(
     psf=None,
     diffraction: bool = False,
     contact: bool = True,
+    dtype=np.float64,
 ):
     """Plan and integrate the imager integral for any photosite set: the one path every imager takes.
 
     Returns ``(estimate, plan_dict, seconds_integrating)``; the estimate's mean is the filtered radiance
-    per photosite (W·sr⁻¹·m⁻²·nm⁻¹) and its std_error is 0 where every dimension was exact.
+    per photosite (W·sr⁻¹·m⁻²·nm⁻¹) and its std_error is 0 where every dimension was exact.  ``dtype``: see
+    :func:`integrate_plan`.
     """
     try:
         iplan = plan_imaging(
@@ -271,7 +287,7 @@ def run_imaging(
         )
     except ValueError as exc:
         raise InputError("sampling.method", str(exc)) from None
-    est, info = integrate_plan(scene, sites, optics, shutter, responses, sampling, limits, iplan)
+    est, info = integrate_plan(scene, sites, optics, shutter, responses, sampling, limits, iplan, dtype=dtype)
     plan = {
         **plan_summary(iplan, est, info, sampling),
         "optics": optics_summary(optics),

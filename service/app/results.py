@@ -29,6 +29,7 @@ from sensor_models.retina import ConeMosaic
 from sensor_models.retina_output import TYPE_NAMES, cone_channels, cone_table, mosaic_picture
 from service.app import codecs
 from service.engine.analysis import Aliasing, Pattern, Spectrum
+from service.engine.bands import rms
 
 __all__ = [
     "AliasingResult",
@@ -67,7 +68,11 @@ class Result:
         Wall time of each stage, seconds.
     std_error_dof : ndarray, optional
         Degrees of freedom of each ``std_error`` (|mean − truth|/std_error ~ Student t with them); None where
-        there is no error estimate.  The plan's ``error_degrees_of_freedom`` summarises it.
+        there is no error estimate, or where ``mean`` and ``std_error`` are float32 (a capture for OpenEXR
+        output).  The plan's ``error_degrees_of_freedom`` summarises it.
+    std_error_rms : float, optional
+        :attr:`estimated_rmse` as computed from the float64 errors before they were rounded to float32; None:
+        computed from ``std_error``.
     """
 
     kind: ClassVar[str] = "capture"
@@ -81,14 +86,15 @@ class Result:
     request: dict
     timings_s: dict = field(default_factory=dict)
     std_error_dof: np.ndarray | None = None
+    std_error_rms: float | None = None
 
     @property
     def estimated_rmse(self) -> float | None:
-        """sqrt(mean(std_error²)) over all values, in ``units``; None where unknown."""
-        se = np.asarray(self.std_error, dtype=np.float64)
-        if se.size == 0 or np.all(np.isnan(se)):
-            return None
-        return float(np.sqrt(np.nanmean(se * se)))
+        """sqrt(mean(std_error²)) over the values that are not NaN, in ``units``; None where unknown
+        (:func:`service.engine.bands.rms`: squares in float64, summed in chunks of 2²⁰ values)."""
+        if self.std_error_rms is not None:
+            return self.std_error_rms
+        return rms(self.std_error)
 
     @property
     def shape(self) -> list[int]:

@@ -71,7 +71,15 @@ from service.engine.samplers import (
 from service.engine.scenes import Checkerboard, Grating, SlantedEdge, Spectral, Uniform, ZonePlate, spectral_basis
 from service.engine.spectra import Spectrum
 
-__all__ = ["integrate_area", "integrate_plan_area", "kernel_scene", "plan_applies", "warm_up", "warm_up_seconds"]
+__all__ = [
+    "area_moments",
+    "integrate_area",
+    "integrate_plan_area",
+    "kernel_scene",
+    "plan_applies",
+    "warm_up",
+    "warm_up_seconds",
+]
 
 _U64 = np.uint64
 _M32 = _U64(0xFFFFFFFF)
@@ -240,9 +248,11 @@ def _area_kernel(  # pragma: no cover - compiled
     dmean: np.ndarray,
     m2: np.ndarray,
     ssw: np.ndarray,
+    start: int,
 ) -> None:
+    # photosites start … count − 1 (start a multiple of 1024), written to shift[i − start] etc.
     n = R * m
-    nblocks = (count + 1023) // 1024
+    nblocks = (count - start + 1023) // 1024
     pr = classes.shape[0]
     pc = classes.shape[1]
     inv_m = 1.0 / m
@@ -269,7 +279,7 @@ def _area_kernel(  # pragma: no cover - compiled
         py = np.empty(gy, dtype=np.int64)
         sh = np.empty(2 * R)
         ush = np.empty(2 * R, dtype=np.uint64)
-        lo = b * 1024
+        lo = start + b * 1024
         hi = min(count, lo + 1024)
         for i in range(lo, hi):
             # --- canonical points u[2·(r·m + j) + {0, 1}]
@@ -357,15 +367,15 @@ def _area_kernel(  # pragma: no cover - compiled
             bmean = (_sum2(rep, 0, R) + 0.0) * inv_r
             for r in range(R):
                 dev[r] = rep[r] - bmean
-            shift[i] = first
-            dmean[i] = bmean
-            m2[i] = 0.0 + _dot2(dev, 0, R)
+            shift[i - start] = first
+            dmean[i - start] = bmean
+            m2[i - start] = 0.0 + _dot2(dev, 0, R)
             if m > 1:
                 for r in range(R):
                     rm = rep[r]
                     for j in range(m):
                         d[r * m + j] -= rm
-                ssw[i] = 0.0 + _dot2(d, 0, n)
+                ssw[i - start] = 0.0 + _dot2(d, 0, n)
 
 
 def _states(seed: int, stream: int, nblocks: int) -> np.ndarray:
@@ -391,6 +401,40 @@ def integrate_area(
 
     ``class_weights`` (classes,) is the plan's spectral weight W[c, 0] of each spectral class (1 for a grey
     scene); the integrand is radiance × W[class]."""
+    mom = area_moments(
+        scene, photosites, optics, sampler, samples_per_photosite, replicates, seed, class_weights, workers=workers
+    )
+    if mom is None:
+        return None
+    mean, m2, ssw, shift = mom
+    n, R = int(samples_per_photosite), int(replicates)
+    count = mean.shape[0]
+    # every photosite has R replicates of m samples: read-only broadcast views, no per-photosite memory
+    k = np.broadcast_to(np.int64(R), (count,))
+    mean, se, dof = pooled_error(mean, m2, ssw, k, n // R, neighbour_sum, out=shift)
+    del m2, ssw
+    used = np.broadcast_to(np.int64(n), (count,))
+    return Estimate(mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=used, dof=dof)
+
+
+def area_moments(
+    scene: object,
+    photosites: object,
+    optics: object,
+    sampler: Sampler,
+    samples_per_photosite: int,
+    replicates: int,
+    seed: int,
+    class_weights: np.ndarray,
+    start: int = 0,
+    stop: int | None = None,
+    workers: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray] | None:
+    """The replicate moments of photosites ``start`` … ``stop`` − 1 (``start`` a multiple of
+    :data:`service.engine.samplers.BLOCK`; default all): ``(mean, m2, ssw, spare)`` as
+    :func:`service.engine.integrator.pooled_error` takes them (``ssw`` None for one sample per replicate;
+    ``spare`` a buffer of the same shape), the same bits as the whole image's moments of those photosites;
+    None where the kernel does not apply (see :func:`integrate_area`)."""
     sc = kernel_scene(scene)
     code = _SAMPLER_CODE.get(type(sampler))
     if sc is None or code is None or not isinstance(optics, Contact):
@@ -400,6 +444,10 @@ def integrate_area(
     n, R = int(samples_per_photosite), int(replicates)
     if n < 1 or R < 1 or n % R:
         raise ValueError("samples_per_photosite must be a positive multiple of replicates")
+    stop = photosites.count if stop is None else min(int(stop), photosites.count)
+    start = int(start)
+    if start % BLOCK or not 0 <= start <= stop:
+        raise ValueError(f"start must be a multiple of {BLOCK} photosites in [0, stop]")
     if "seconds" not in _WARM:
         # still loading in the background (any numba call now would wait for it): the numpy path gives the
         # same bytes without waiting
@@ -407,7 +455,7 @@ def integrate_area(
             return None
         warm_up()
     m = n // R
-    count = photosites.count
+    count = stop - start
     nblocks = max(1, -(-count // BLOCK))
     gx, gy = grid_factors(m)
     dummy_s = np.zeros((nblocks, 4), dtype=np.uint64)
@@ -424,11 +472,12 @@ def integrate_area(
         base_u = _sobol_base(m, 2, int(seed) & 0xFFFFFFFF).astype(np.uint64).reshape(-1)
     elif code == _OWEN:
         base_u = _sobol_reversed_ints(m, 2).astype(np.uint64).reshape(-1)
+    b0 = start // BLOCK
     if code != _GRID:
-        st_a = _states(seed, sampler.stream, nblocks)
+        st_a = block_states(seed, sampler.stream, b0, nblocks)
     if code == _MJ:
-        st_b = _states(seed, sampler.stream + 10, nblocks)
-        st_c = _states(seed, sampler.stream + 20, nblocks)
+        st_b = block_states(seed, sampler.stream + 10, b0, nblocks)
+        st_c = block_states(seed, sampler.stream + 20, b0, nblocks)
     classes = photosites.classes if photosites.classes is not None else np.zeros((1, 1), dtype=np.int64)
     classes = np.ascontiguousarray(classes, dtype=np.int64)
     wcls = np.ascontiguousarray(class_weights, dtype=np.float64)
@@ -454,7 +503,7 @@ def integrate_area(
             base_u,
             code_s,
             sp,
-            count,
+            stop,
             photosites.columns,
             photosites.rows,
             float(photosites.pitch_x_m),
@@ -467,15 +516,11 @@ def integrate_area(
             dmean,
             m2,
             ssw,
+            start,
         )
-    # every photosite has R replicates of m samples: read-only broadcast views, no per-photosite memory
-    k = np.broadcast_to(np.int64(R), (count,))
     mean = dmean
     mean += shift
-    mean, se, dof = pooled_error(mean, m2, ssw if m > 1 else None, k, m, neighbour_sum, out=shift)
-    del m2, ssw
-    used = np.broadcast_to(np.int64(n), (count,))
-    return Estimate(mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=used, dof=dof)
+    return mean, m2, (ssw if m > 1 else None), shift
 
 
 def plan_applies(plan: ImagingPlan, optics: object, output_matrix: np.ndarray | None = None, channels: int = 1) -> bool:
@@ -580,7 +625,11 @@ def _warm_one(sites: GridPhotosites, sampler: Sampler) -> None:
         1e-6,
         np.zeros((1, 1), dtype=np.int64),
         np.ones(1),
-        *out,
+        out[0],
+        out[1],
+        out[2],
+        out[3],
+        0,
     )
 
 
