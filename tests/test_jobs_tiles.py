@@ -7,6 +7,7 @@ from __future__ import annotations
 import copy
 import random
 
+import numpy as np
 import pytest
 
 from service.app.capture import capture
@@ -15,6 +16,7 @@ from service.app.display import display
 from service.app.integration import integrator_override
 from service.app.jobs import Cancelled, CancelToken, TiledIntegrator, local_map
 from service.engine.integrator import tile_photosites
+from service.engine.kernels import warm_up
 from service.engine.limits import Limits
 
 LIMITS = Limits(tile_samples=4096)  # the smallest tiles (one sampler block, 1024 photosites): many ranges
@@ -26,6 +28,14 @@ LENS = {
     "exposure_s": 0.01,
     "sampling": {"sampler": "sobol", "samples_per_pixel": 32, "seed": 7, "method": "monte_carlo"},
     "output_quantity": "dn",
+}
+#: contact imaging of a zone plate: the compiled area kernel applies (whole for the synchronous capture, range
+#: by range for the tiled one); 3 × 1024-photosite blocks and a partial one
+CONTACT = {
+    "scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0.5},
+    "sensor": {"kind": "ccd", "rows": 50, "columns": 70, "pitch_m": 5e-6},
+    "sampling": {"sampler": "multijittered", "samples_per_pixel": 16, "seed": 5, "method": "monte_carlo"},
+    "output_quantity": "filtered_radiance",
 }
 EXACT = copy.deepcopy(LENS)
 EXACT.pop("optics")
@@ -42,8 +52,8 @@ DISPLAY = {
 def shuffled(mapper, seed=0):
     """A mapper returning the ranges in a random order (as Dask may)."""
 
-    def m(integrand, sampler, ranges):
-        out = list(mapper(integrand, sampler, ranges))
+    def m(work, ranges):
+        out = list(mapper(work, ranges))
         random.Random(seed).shuffle(out)
         return iter(out)
 
@@ -60,11 +70,14 @@ def _bytes(run, request, integrator=None):
 
 
 @pytest.mark.parametrize(
-    ("run", "request_"), [(capture, LENS), (capture, EXACT), (display, DISPLAY)], ids=["lens_dn", "exact", "display"]
+    ("run", "request_"),
+    [(capture, LENS), (capture, EXACT), (display, DISPLAY), (capture, CONTACT)],
+    ids=["lens_dn", "exact", "display", "contact_compiled"],
 )
 def test_same_bytes_under_any_tiling(run, request_, dask_cluster):
     from service.app.jobs.cluster import Cluster, dask_mapper
 
+    warm_up()  # the compiled kernel loaded (while it loads, ranges take the numpy path: same bytes, not compiled)
     reference = _bytes(run, request_)
     configurations = {
         "1 tile per range, 1 thread": TiledIntegrator(local_map(), exclusive=True),
@@ -73,10 +86,13 @@ def test_same_bytes_under_any_tiling(run, request_, dask_cluster):
     }
     for name, integ in configurations.items():
         assert _bytes(run, request_, integ) == reference, name
+        assert (integ.compiled_ranges == integ.ranges) == (request_ is CONTACT), name
+        assert integ.compiled_ranges == 0 or request_ is CONTACT, name
     cluster = Cluster(dask_cluster.scheduler_address)
     try:
         integ = TiledIntegrator(dask_mapper(cluster, CancelToken(), in_flight=4), tiles_per_range=2, exclusive=True)
         assert _bytes(run, request_, integ) == reference, "Dask, 2 worker processes"
+        assert (integ.compiled_ranges == integ.ranges > 1) == (request_ is CONTACT), "compiled on the workers"
     finally:
         cluster.close()
 
@@ -109,3 +125,36 @@ def test_adaptive_requests_run_in_one_piece():
         mine = encode(capture(adaptive, LIMITS), "exr")
     assert not integ.used
     assert mine == encode(capture(adaptive, LIMITS), "exr")
+
+
+@pytest.mark.parametrize("channels", [1, 3])
+@pytest.mark.parametrize("tile_samples", [64, 4096])
+def test_ranges_of_tiles_merge_to_the_integrators_estimate(channels, tile_samples):
+    """integrate_tiles + estimate_from_moments against integrate_function: ranges in any order, photosites whose
+    samples do not fit one tile (tile_samples 64 < 256 samples: split over steps of replicates), 3 channels."""
+    from service.engine.integrator import estimate_from_moments, integrate_function, integrate_tiles
+    from service.engine.pooling import GridNeighbourSum
+    from service.engine.samplers import make_sampler
+
+    rows, cols, n, R = 9, 7, 256, 8
+    count = rows * cols
+
+    def f(idx, u):
+        v = np.sin(40 * u[..., 0] + idx[:, None, None] * 0.1) + u[..., 1] ** 2
+        return v if channels == 1 else np.stack([v, 2 * v, v * v], axis=-1)
+
+    sampler = make_sampler("owen_sobol")
+    nsum = GridNeighbourSum(rows, cols)
+    ref = integrate_function(f, count, sampler, n, R, 2, 11, channels, tile_samples, 1, neighbour_sum=nsum)
+    tile = tile_photosites(n, tile_samples)
+    bounds = list(range(0, count, 2 * tile)) + [count]
+    parts = [integrate_tiles(f, sampler, a, b, n, R, 2, 11, channels, tile_samples) for a, b in zip(bounds, bounds[1:])]
+    random.Random(3).shuffle(parts)
+    est = estimate_from_moments(parts, count, n, R, channels, nsum)
+    for name in ("mean", "std_error", "dof", "samples_used"):
+        assert np.array_equal(getattr(est, name), getattr(ref, name)), name
+    if tile > 1:  # (a one-photosite tile starts anywhere)
+        with pytest.raises(ValueError, match="tile boundary"):
+            integrate_tiles(f, sampler, 1, count, n, R, 2, 11, channels, tile_samples)
+    with pytest.raises(ValueError, match="cover"):
+        estimate_from_moments(parts[:-1], count, n, R, channels, nsum)

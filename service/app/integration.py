@@ -9,6 +9,7 @@ error model the standard errors follow.
 from __future__ import annotations
 
 import contextlib
+import functools
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -18,12 +19,13 @@ import numpy as np
 
 from service.engine.bands import BAND_PHOTOSITES, BandedEstimate, integrate_plan_area_banded
 from service.engine.errors import InputError, LimitError
-from service.engine.imaging import make_integrand, plan_imaging
-from service.engine.integrator import integrate_function
-from service.engine.kernels import integrate_plan_area, warm_up
+from service.engine.imaging import make_integrand, plan_imaging, spectral_weights
+from service.engine.integrator import Moments, integrate_function
+from service.engine.kernels import area_moments, integrate_plan_area, kernel_scene, plan_applies, warm_up
 from service.engine.limits import Limits
 from service.engine.pooling import neighbour_sum_for
 from service.engine.samplers import make_sampler
+from service.engine.scenes import spectral_basis
 
 __all__ = [
     "POISSON_PATTERN_MAX",
@@ -96,7 +98,9 @@ def integrator_override(integrator: Callable) -> Iterator[None]:
     """Within the block (this thread or task), integrate with ``integrator`` — a callable with the signature of
     :func:`service.engine.integrator.integrate_function`, e.g. the tiled, cancellable one of
     :mod:`service.app.jobs.tiles` — instead of the engine's function; where the compiled kernel applies it
-    still runs first unless the integrator is ``exclusive`` (a job's tiles spread over the Dask workers)."""
+    still runs first unless the integrator is ``exclusive`` (a job's tiles spread over the Dask workers): an
+    exclusive integrator is also given ``compiled``, the kernel's moments of a range of photosites
+    (``compiled(first, stop, threads)``), or None where it does not apply."""
     token = _INTEGRATOR.set(integrator)
     try:
         yield
@@ -189,18 +193,29 @@ def integrate_plan(
     est = None
     override = _INTEGRATOR.get()
     fused = limits.compiled_kernels and not adaptive and iplan.dims > 0
+    exclusive = getattr(override, "exclusive", False)
     banded = np.dtype(dtype) == np.float32 or sites.count > BAND_PHOTOSITES
-    if fused and banded and not getattr(override, "exclusive", False):  # large grids: in bands of rows
+    if fused and banded and not exclusive:  # large grids: in bands of rows
         est = integrate_plan_area_banded(
             scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
             output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
             dtype=dtype,
         )  # fmt: skip
-    elif fused and not getattr(override, "exclusive", False):  # the fused kernel where it applies
+    elif fused and not exclusive:  # the fused kernel where it applies
         est = integrate_plan_area(
             scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
             output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
         )  # fmt: skip
+    extra = {}
+    if exclusive:  # a tiled integrator: each range by the compiled kernel where it applies
+        weights = _kernel_weights(scene, optics, responses, iplan, output_matrix, channels) if fused else None
+        extra["compiled"] = (
+            None
+            if weights is None
+            else functools.partial(
+                _compiled_range, scene, sites, optics, sampler, n, r, sampling.seed + seed_offset, weights
+            )
+        )
     if est is None:
         est = (override or integrate_function)(
             integrand,
@@ -217,6 +232,7 @@ def integrate_plan(
             max_rounds=rounds,
             rel_floor=error_floor(scene) if rel_floor is None else rel_floor,
             neighbour_sum=neighbour_sum,
+            **extra,
         )
     elapsed = time.perf_counter() - t1
     if iplan.dims == 0:
@@ -234,6 +250,28 @@ def integrate_plan(
         "seconds": elapsed,
         "pooled": neighbour_sum is not None,
     }
+
+
+def _kernel_weights(scene, optics, responses, iplan, output_matrix, channels) -> np.ndarray | None:
+    """The compiled kernel's class weights for a made plan (as :func:`integrate_plan_area` takes them), or None
+    where it does not apply."""
+    if not plan_applies(iplan, optics, output_matrix, channels) or kernel_scene(scene) is None:
+        return None
+    basis = spectral_basis(scene)
+    if basis is not None and len(basis) != 1:
+        return None
+    W, _ = spectral_weights(list(responses), basis)
+    return np.ascontiguousarray(W[:, 0])
+
+
+def _compiled_range(scene, sites, optics, sampler, n, r, seed, weights, first, stop, threads) -> Moments | None:
+    """The compiled kernel's moments of photosites ``first`` .. ``stop − 1`` (a range of a tiled integration),
+    or None where it does not apply or is still loading."""
+    mom = area_moments(scene, sites, optics, sampler, n, r, seed, weights, first, stop, threads)
+    if mom is None:
+        return None
+    mean, m2, ssw, _spare = mom
+    return Moments(first, np.broadcast_to(np.int64(r), (stop - first,)), mean, m2, ssw)
 
 
 def plan_summary(iplan, est, info, sampling) -> dict:

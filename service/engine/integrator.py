@@ -39,7 +39,7 @@ Owen, A. B. (2013). *Monte Carlo Theory, Methods and Examples*. https://artowen.
 from __future__ import annotations
 
 import inspect
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -51,9 +51,12 @@ from service.engine.samplers import BLOCK
 
 __all__ = [
     "Estimate",
+    "Moments",
     "aperture_integrand",
+    "estimate_from_moments",
     "integrate",
     "integrate_function",
+    "integrate_tiles",
     "pooled_error",
     "replicates_per_step",
     "tile_photosites",
@@ -185,12 +188,123 @@ def integrate_function(
     within a few per cent of the t promise on slanted edges, checkerboards and zone plates for every
     randomised sampler at 16 and 64 spp.
     """
+    acc = _accumulate(
+        integrand, 0, count, sampler, samples_per_photosite, replicates, dims, seed, channels, tile_samples,
+        workers, target_rel_error, max_rounds, rel_floor, neighbour_sum,
+    )  # fmt: skip
+    mean, se, dof = acc.result(neighbour_sum, final=True)
+    return Estimate(
+        mean=mean,
+        std_error=se,
+        samples_per_photosite=int(samples_per_photosite),
+        replicates=int(replicates),
+        samples_used=acc.k * acc.m,
+        dof=dof,
+    )
+
+
+@dataclass
+class Moments:
+    """The finished moments of photosites ``first`` .. ``first + len(k) − 1``, a range of whole tiles, as
+    :func:`integrate_tiles` (or the compiled kernel, :func:`service.engine.kernels.area_moments`) computes
+    them: per photosite k replicates, ``mean`` (shift + mean of the replicate means relative to it, the
+    sum :func:`integrate_function` forms), ``m2`` (Σ of the replicate means' squared deviations) and ``ssw``
+    (the within-replicate Σ of squares; None for one sample per replicate), in the integrand's units (squared
+    for m2 and ssw) — what :func:`pooled_error` takes.  :func:`estimate_from_moments` puts ranges together and
+    applies the error model once."""
+
+    first: int
+    k: np.ndarray
+    mean: np.ndarray
+    m2: np.ndarray
+    ssw: np.ndarray | None
+
+
+def integrate_tiles(
+    integrand: Integrand,
+    sampler: Sampler,
+    first: int,
+    stop: int,
+    samples_per_photosite: int,
+    replicates: int,
+    dims: int,
+    seed: int,
+    channels: int = 1,
+    tile_samples: int = 2**19,
+    workers: int = 1,
+) -> Moments:
+    """The moments of photosites ``first`` .. ``stop − 1`` exactly as :func:`integrate_function` forms them (one
+    round, not adaptive): the sampler's streams are keyed by photosite block and each photosite's moments
+    depend on its own samples only, so ranges integrated apart (in any order, on any machine) and merged by
+    :func:`estimate_from_moments` give the bytes of one call.  ``first`` must start a tile
+    (:func:`tile_photosites` of ``samples_per_photosite`` and ``tile_samples``)."""
+    tile = tile_photosites(int(samples_per_photosite), tile_samples)
+    if first % tile or not 0 <= first < stop:
+        raise ValueError(f"a range starts on a tile boundary (multiples of {tile} photosites) and is not empty")
+    acc = _accumulate(
+        integrand, first, stop, sampler, samples_per_photosite, replicates, dims, seed, channels, tile_samples,
+        workers, None, 1, 0.0, None,
+    )  # fmt: skip
+    mean = acc.dmean
+    mean += acc.shift  # as _Moments.result forms it
+    return Moments(first, acc.k, mean, acc.m2, acc.ssw)
+
+
+def estimate_from_moments(
+    parts: Iterable[Moments],
+    count: int,
+    samples_per_photosite: int,
+    replicates: int,
+    channels: int = 1,
+    neighbour_sum: NeighbourSum | None = None,
+) -> Estimate:
+    """The estimate of photosites 0 .. count − 1 from the moments of ranges covering them (each once, in any
+    order): the ranges' moments are copied into place and the error model (:func:`pooled_error`) runs once over
+    the whole, as :func:`integrate_function` does."""
+    n, R, C = int(samples_per_photosite), int(replicates), int(channels)
+    m = n // R
+    shape = (count,) if C == 1 else (count, C)
+    k = np.zeros(count, dtype=np.int64)
+    mean, m2 = np.empty(shape), np.empty(shape)
+    ssw = np.empty(shape) if m > 1 else None
+    covered = 0
+    for p in parts:
+        sl = slice(p.first, p.first + len(p.k))
+        k[sl], mean[sl], m2[sl] = p.k, p.mean, p.m2
+        if ssw is not None and p.ssw is not None:
+            ssw[sl] = p.ssw
+        covered += len(p.k)
+    if covered != count:
+        raise ValueError(f"the ranges cover {covered} photosites, not {count}")
+    mean, se, dof = pooled_error(mean, m2, ssw, k, m, neighbour_sum)
+    return Estimate(mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=k * m, dof=dof)
+
+
+def _accumulate(
+    integrand: Integrand,
+    base: int,
+    stop: int,
+    sampler: Sampler,
+    samples_per_photosite: int,
+    replicates: int,
+    dims: int,
+    seed: int,
+    channels: int,
+    tile_samples: int,
+    workers: int,
+    target_rel_error: float | None,
+    max_rounds: int,
+    rel_floor: float,
+    neighbour_sum: NeighbourSum | None,
+) -> _Moments:
+    """The running moments of photosites ``base`` .. ``stop − 1`` (see :func:`integrate_function`)."""
     n = int(samples_per_photosite)
     R = int(replicates)
     if n < 1 or R < 1 or n % R:
         raise ValueError("samples_per_photosite must be a positive multiple of replicates")
     m = n // R
     C = int(channels)
+    count = stop - base
     shape = (count,) if C == 1 else (count, C)
     tile = tile_photosites(n, tile_samples)
     step = replicates_per_step(m, R, tile_samples)  # < R only where one photosite's n samples exceed a tile
@@ -203,8 +317,8 @@ def integrate_function(
         rseed = _round_seed(seed, rnd)
 
         def work(first: int, rseed: int = rseed, active: np.ndarray = active) -> None:
-            cnt = min(tile, count - first)
-            act = active[first : first + cnt]
+            cnt = min(tile, stop - first)
+            act = active[first - base : first - base + cnt]
             if not act.any():
                 return
             if step < R:  # tile = one photosite: its replicates in steps, merged exactly at the end
@@ -220,7 +334,7 @@ def integrate_function(
                 u = u[act]
                 idx = idx[act]
             vals = integrand(idx, u)
-            acc.add(slice(first, first + cnt) if dense else idx, vals)
+            acc.add(slice(first - base, first - base + cnt) if dense else idx - base, vals)
 
         def _split_photosite(first: int, rseed: int) -> None:
             idx = np.array([first], dtype=np.int64)
@@ -238,16 +352,16 @@ def integrate_function(
                 else:
                     vals = integrand(idx, u)
                 if shift is None:
-                    shift = acc.shift_for(slice(first, first + 1), vals)
+                    shift = acc.shift_for(slice(first - base, first - base + 1), vals)
                 part, pssw = acc.replicate_sums(vals, shift)
                 rep[:, r0:r1] = part
                 if ssw is not None and pssw is not None:
                     ssw += pssw
                 del u, vals
             assert shift is not None
-            acc.merge(slice(first, first + 1), shift, rep, ssw)
+            acc.merge(slice(first - base, first - base + 1), shift, rep, ssw)
 
-        starts = range(0, count, tile)
+        starts = range(base, stop, tile)
         if workers > 1 and count > tile:
             with ThreadPoolExecutor(max_workers=workers) as pool:
                 for _ in pool.map(work, starts):
@@ -262,15 +376,7 @@ def integrate_function(
             active = ~(err <= target_rel_error * np.maximum(ref, rel_floor))
             if not active.any():
                 break
-    mean, se, dof = acc.result(neighbour_sum, final=True)
-    return Estimate(
-        mean=mean,
-        std_error=se,
-        samples_per_photosite=n,
-        replicates=R,
-        samples_used=acc.k * m,
-        dof=dof,
-    )
+    return acc
 
 
 class _Moments:

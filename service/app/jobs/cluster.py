@@ -1,8 +1,8 @@
 """The Dask distributed cluster jobs run on: an existing scheduler (``SENSORIUM_DASK_SCHEDULER``) or, by
 default, an in-process ``LocalCluster`` of worker processes sized to the machine.
 
-:func:`dask_mapper` sends the ranges of a tiled capture to the workers (the integrand and sampler scattered
-once per capture), keeps a bounded number in flight, and cancels what is left when the job's token is set.
+:func:`dask_mapper` sends the ranges of a tiled capture to the workers (what they need scattered once per
+capture), keeps a bounded number in flight, and cancels what is left when the job's token is set.
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import dask
 from distributed import Client, LocalCluster
 
 from service.app.jobs.tasks import range_task, warm_worker
-from service.app.jobs.tiles import CancelToken, Mapper, TileRange
+from service.app.jobs.tiles import CancelToken, Mapper, RangeWork, TileRange, unpack_moments
+from service.engine.integrator import Moments
 
 __all__ = ["Cluster", "dask_mapper", "local_cluster"]
 
@@ -86,26 +87,25 @@ def dask_mapper(cluster: Cluster, token: CancelToken, in_flight: int) -> Mapper:
     within a range."""
     client = cluster.client
 
-    def mapper(integrand, sampler, ranges: list[TileRange]) -> Iterator[tuple[TileRange, dict]]:
-        fi, fs = client.scatter([integrand, sampler], broadcast=True, hash=False)
+    def mapper(work: RangeWork, ranges: list[TileRange]) -> Iterator[tuple[TileRange, Moments, bool]]:
+        (fw,) = client.scatter([work], broadcast=True, hash=False)
         todo = list(reversed(ranges))
         running: dict = {}
         try:
             while todo or running:
                 while todo and len(running) < in_flight:
                     r = todo.pop()
-                    running[client.submit(range_task, fi, fs, r, pure=False)] = r
+                    running[client.submit(range_task, fw, r, pure=False)] = r
                 token.check()
                 done = [f for f in running if f.done()]
                 if not done:
-                    time.sleep(0.01)
+                    time.sleep(0.005)
                 for f in done:
                     r = running.pop(f)
-                    yield r, f.result()
+                    yield (r, *unpack_moments(f.result(), work.replicates))
         finally:
             for f in running:
                 f.cancel()
-            fi.release()
-            fs.release()
+            fw.release()
 
     return mapper

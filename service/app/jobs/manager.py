@@ -35,6 +35,7 @@ from service.app.jobs.tasks import error_body, pack_result, run_task
 from service.app.jobs.tiles import Cancelled, CancelToken, TiledIntegrator
 from service.app.settings import Settings
 from service.engine.errors import InputError, LimitError
+from service.engine.integrator import tile_photosites
 from service.engine.limits import Limits
 
 __all__ = ["MAX_ATTEMPTS", "JobService"]
@@ -467,6 +468,7 @@ class JobService:
         from service.app.jobs.cluster import dask_mapper  # noqa: PLC0415  (Dask loads on the first job)
 
         workers = max(1, self.workers)
+        tile = tile_photosites(int(rec.request["sampling"]["samples_per_pixel"]), self.limits.tile_samples)
 
         def progress(done: int, tiles: int, samples: int) -> None:
             live.token.check()
@@ -486,7 +488,7 @@ class JobService:
 
         integrator = TiledIntegrator(
             dask_mapper(self._cluster, live.token, in_flight=2 * workers),
-            tiles_per_range=lambda tiles: max(1, tiles // 512),
+            tiles_per_range=lambda tiles: _tiles_per_range(tiles, workers, tile),
             progress=progress,
             exclusive=True,
         )
@@ -719,6 +721,16 @@ class JobService:
                 self._cluster.close()
             except Exception:  # noqa: BLE001  (stopping anyway)
                 log.exception("closing the Dask cluster")
+
+
+#: the most photosites in one range of a tiled job (its moments, 32 bytes a photosite, travel back at once)
+RANGE_PHOTOSITES = 1 << 20
+
+
+def _tiles_per_range(tiles: int, workers: int, tile: int) -> int:
+    """Tiles per range of a tiled job: about 8 ranges per worker (few tasks: little per-task overhead, yet
+    balanced and cancellable within a range), each of at most :data:`RANGE_PHOTOSITES` photosites."""
+    return max(1, min(-(-tiles // (8 * workers)), RANGE_PHOTOSITES // max(1, tile)))
 
 
 def _set_path(request: dict, path: str, value: Any) -> None:

@@ -12,7 +12,7 @@ import pickle
 import time
 
 from service.app.jobs.kinds import run_kind, summary_of
-from service.app.jobs.tiles import TileRange, integrate_range
+from service.app.jobs.tiles import RangeWork, TileRange, pack_moments
 from service.app.settings import get_settings
 from service.engine import kernels
 from service.engine.errors import InputError
@@ -50,9 +50,10 @@ def run_task(kind: str, request: dict, limits: dict) -> dict:
     return out
 
 
-def range_task(integrand, sampler, r: TileRange) -> dict:
-    """The integrator's moments of one range of photosites (:func:`service.app.jobs.tiles.integrate_range`)."""
-    return integrate_range(integrand, sampler, r)
+def range_task(work: RangeWork, r: TileRange) -> dict:
+    """The integrator's moments of one range of photosites (:meth:`service.app.jobs.tiles.RangeWork.moments`:
+    the compiled kernel where it applies), on this worker's one thread, as plain arrays."""
+    return pack_moments(*work.moments(r, threads=1), work.replicates)
 
 
 def warm_worker() -> float:

@@ -9,12 +9,16 @@ needs every photosite's neighbours) is computed afterwards from the assembled mo
 :func:`service.engine.integrator.integrate_function` does — the same bytes under any split, any number of
 workers and any order of completion (``tests/test_jobs_tiles.py``).
 
-Adaptive requests (``target_rel_error``), whose later rounds depend on the pooled error of the earlier
-ones, are integrated in one piece by the engine's own function.
+Where the compiled area kernel applies (:func:`service.engine.kernels.area_moments`), each range is integrated
+by it, as a synchronous capture is; elsewhere by the numpy integrator
+(:func:`service.engine.integrator.integrate_tiles`) — the same moments bit for bit either way.  Adaptive
+requests (``target_rel_error``), whose later rounds depend on the pooled error of the earlier ones, are
+integrated in one piece by the engine's own function.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -23,13 +27,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from service.engine.integrator import Estimate, integrate_function, tile_photosites
+from service.engine.integrator import (
+    Estimate,
+    Moments,
+    estimate_from_moments,
+    integrate_function,
+    integrate_tiles,
+    tile_photosites,
+)
+from service.engine.samplers import BLOCK
 
-# the integrator's running moments: used as they are (not re-implemented) so the assembled moments are
-# the integrator's own, bit for bit
-from service.engine.integrator import _Moments as Moments
-
-__all__ = ["Cancelled", "CancelToken", "TileRange", "TiledIntegrator", "integrate_range", "local_map"]
+__all__ = ["Cancelled", "CancelToken", "RangeWork", "TileRange", "TiledIntegrator", "local_map"]
 
 
 class Cancelled(Exception):
@@ -63,54 +71,74 @@ class CancelToken:
 
 @dataclass(frozen=True)
 class TileRange:
-    """Photosites ``first`` .. ``stop − 1`` (whole tiles of ``tile`` photosites) of one integration."""
+    """Photosites ``first`` .. ``stop − 1`` (whole integrator tiles) of one integration."""
 
     first: int
     stop: int
-    tile: int
+
+
+@dataclass
+class RangeWork:
+    """Everything a range of one integration needs (sent once per capture to each worker): the integrand and
+    sampler of the numpy path, and ``compiled(first, stop, workers)`` — the compiled kernel's moments, or None
+    where it does not apply."""
+
+    integrand: Callable
+    sampler: object
     samples_per_photosite: int
     replicates: int
     dims: int
     seed: int
     channels: int
+    tile_samples: int
+    compiled: Callable[..., Moments | None] | None = None
+
+    def moments(self, r: TileRange, threads: int = 1) -> tuple[Moments, bool]:
+        """The moments of the range's photosites, and whether the compiled kernel computed them (where it
+        applies; the same bits either way)."""
+        if self.compiled is not None and r.first % BLOCK == 0:
+            mom = self.compiled(r.first, r.stop, threads)
+            if mom is not None:
+                return mom, True
+        return integrate_tiles(
+            self.integrand, self.sampler, r.first, r.stop, self.samples_per_photosite, self.replicates, self.dims,
+            self.seed, self.channels, self.tile_samples, threads,
+        ), False  # fmt: skip
 
 
-def integrate_range(integrand, sampler, r: TileRange) -> dict[str, np.ndarray | None]:
-    """The integrator's running moments of photosites ``r.first`` .. ``r.stop − 1``, tile by tile as
-    :func:`~service.engine.integrator.integrate_function` computes them (its round 0: the seed itself)."""
-    n, R, C = r.samples_per_photosite, r.replicates, r.channels
-    m = n // R
-    count = r.stop - r.first
-    shape = (count,) if C == 1 else (count, C)
-    acc = Moments(count, shape, m)
-    for s in range(r.first, r.stop, r.tile):
-        cnt = min(r.tile, r.stop - s)
-        u = sampler.samples(s, cnt, m, R, r.dims, r.seed) if r.dims > 0 else np.zeros((cnt, R, m, 0))
-        vals = integrand(np.arange(s, s + cnt, dtype=np.int64), u)
-        acc.add(slice(s - r.first, s - r.first + cnt), vals)
-    return {"k": acc.k, "shift": acc.shift, "dmean": acc.dmean, "m2": acc.m2, "ssw": acc.ssw}
+def pack_moments(mom: Moments, compiled: bool, replicates: int) -> dict:
+    """A range's moments as plain arrays to send back (k is R for every photosite of a one-round
+    integration: not sent)."""
+    if not np.all(mom.k == replicates):
+        raise ValueError("a range of a one-round integration has every photosite's replicates")
+    return {"first": mom.first, "mean": mom.mean, "m2": mom.m2, "ssw": mom.ssw, "compiled": compiled}
 
 
-#: ``mapper(integrand, sampler, ranges)`` yields ``(range, moments)`` in any order
-Mapper = Callable[[object, object, list[TileRange]], Iterable[tuple[TileRange, dict]]]
+def unpack_moments(d: dict, replicates: int) -> tuple[Moments, bool]:
+    k = np.broadcast_to(np.int64(replicates), (len(d["mean"]),))
+    return Moments(int(d["first"]), k, d["mean"], d["m2"], d["ssw"]), bool(d["compiled"])
+
+
+#: ``mapper(work, ranges)`` yields ``(range, moments, compiled)`` in any order
+Mapper = Callable[[RangeWork, list[TileRange]], Iterable[tuple[TileRange, Moments, bool]]]
 
 
 def local_map(token: CancelToken | None = None, workers: int = 1) -> Mapper:
-    """A mapper integrating the ranges in this process on ``workers`` threads (numpy releases the GIL in
-    its kernels), checking ``token`` before each range."""
+    """A mapper integrating the ranges in this process on ``workers`` threads (numpy and the compiled kernel
+    release the GIL), checking ``token`` before each range."""
 
-    def one(integrand, sampler, r: TileRange) -> tuple[TileRange, dict]:
+    def one(work: RangeWork, r: TileRange) -> tuple[TileRange, Moments, bool]:
         if token is not None:
             token.check()
-        return r, integrate_range(integrand, sampler, r)
+        return (r, *work.moments(r))
 
-    def mapper(integrand, sampler, ranges: list[TileRange]) -> Iterator[tuple[TileRange, dict]]:
+    def mapper(work: RangeWork, ranges: list[TileRange]) -> Iterator[tuple[TileRange, Moments, bool]]:
         if workers <= 1 or len(ranges) <= 1:
             for r in ranges:
-                yield one(integrand, sampler, r)
+                yield one(work, r)
             return
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            yield from pool.map(lambda r: one(integrand, sampler, r), ranges)
+            yield from pool.map(lambda r: one(work, r), ranges)
 
     return mapper
 
@@ -119,7 +147,8 @@ class TiledIntegrator:
     """A drop-in for :func:`~service.engine.integrator.integrate_function` that integrates ranges of
     ``tiles_per_range`` tiles through ``mapper`` (:func:`local_map`, or a Dask mapper) and reports
     ``progress(tiles_done, tiles, samples_done)`` as ranges complete.  ``exclusive``: used even where the
-    compiled area kernel (:mod:`service.engine.kernels`, the same bytes) would apply."""
+    compiled area kernel would integrate the whole image at once (the imaging path then passes the kernel's
+    range function as ``compiled``, and each range runs compiled)."""
 
     def __init__(
         self,
@@ -133,6 +162,8 @@ class TiledIntegrator:
         self.tiles_per_range = tiles_per_range
         self.progress = progress
         self.used = False  # whether a tiled integration ran (the plan reports it)
+        self.compiled_ranges = 0  # ranges the compiled kernel integrated (in the last call)
+        self.ranges = 0  # ranges in the last call
 
     def __call__(
         self,
@@ -150,6 +181,7 @@ class TiledIntegrator:
         max_rounds: int = 1,
         rel_floor: float = 0.0,
         neighbour_sum=None,
+        compiled: Callable[..., Moments | None] | None = None,
     ) -> Estimate:
         n, R = int(samples_per_photosite), int(replicates)
         if target_rel_error and max_rounds > 1 or n < 1 or R < 1 or n % R:
@@ -171,29 +203,30 @@ class TiledIntegrator:
                 neighbour_sum=neighbour_sum,
             )
         self.used = True
-        m = n // R
+        self.compiled_ranges = 0
         C = int(channels)
         tile = tile_photosites(n, tile_samples)
         tiles = -(-count // tile)
         per = self.tiles_per_range(tiles) if callable(self.tiles_per_range) else self.tiles_per_range
         step = max(1, int(per)) * tile
-        ranges = [TileRange(a, min(a + step, count), tile, n, R, dims, int(seed), C) for a in range(0, count, step)]
-        shape = (count,) if C == 1 else (count, C)
-        acc = Moments(count, shape, m)
+        if compiled is not None:  # the kernel's ranges start on a sampler block
+            unit = tile * BLOCK // math.gcd(tile, BLOCK)
+            step = -(-step // unit) * unit
+        ranges = [TileRange(a, min(a + step, count)) for a in range(0, count, step)]
+        self.ranges = len(ranges)
+        work = RangeWork(integrand, sampler, n, R, dims, int(seed), C, int(tile_samples), compiled)
         done_tiles = done_samples = 0
         if self.progress is not None:
             self.progress(0, tiles, 0)
-        for r, mom in self.mapper(integrand, sampler, ranges):
-            sl = slice(r.first, r.stop)
-            acc.k[sl] = mom["k"]
-            acc.shift[sl] = mom["shift"]
-            acc.dmean[sl] = mom["dmean"]
-            acc.m2[sl] = mom["m2"]
-            if acc.ssw is not None:
-                acc.ssw[sl] = mom["ssw"]
-            done_tiles += -(-(r.stop - r.first) // tile)
-            done_samples += (r.stop - r.first) * n
-            if self.progress is not None:
-                self.progress(done_tiles, tiles, done_samples)
-        mean, se, dof = acc.result(neighbour_sum, final=True)
-        return Estimate(mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=acc.k * m, dof=dof)
+
+        def parts() -> Iterator[Moments]:  # copied into place as they come (no second full-size copy)
+            nonlocal done_tiles, done_samples
+            for r, mom, was_compiled in self.mapper(work, ranges):
+                self.compiled_ranges += was_compiled
+                yield mom
+                done_tiles += -(-(r.stop - r.first) // tile)
+                done_samples += (r.stop - r.first) * n
+                if self.progress is not None:
+                    self.progress(done_tiles, tiles, done_samples)
+
+        return estimate_from_moments(parts(), count, n, R, C, neighbour_sum)
