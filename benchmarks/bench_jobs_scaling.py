@@ -1,13 +1,16 @@
-"""Speed-ups of jobs on Dask (issue 13), as ratios taken in one run:
+"""Speed-ups of jobs on Dask, as ratios taken in one interleaved run (medians of ``--reps`` repetitions):
 
 1. one 4096² zone-plate capture at 16 spp (2²⁸ samples) as a job, its tiles on a LocalCluster of 1 worker
-   process and of 2 (the target: ≥ 1.6× with 2);
-2. a sweep of 64 small captures as one job on 2 workers against the same 64 captures run one after the
-   other in this process (the target: ≥ 1.7×).
+   process and on one of 2 (the target: ≥ 1.6× with 2);
+2. a sweep of 64 small captures (64², 16 spp) as one job on 2 workers against the same 64 captures run one
+   after the other in this process by the synchronous path (with its default threads), and against the
+   sweep on 1 worker (the target: ≥ 1.7× against the serial run).
 
-The bytes are checked equal in every configuration (tests/test_jobs_tiles.py is the test of that).
+Both clusters stay up for the whole run and the configurations alternate within every repetition, so a
+change in the machine's load affects them alike.  The bytes are checked equal in every configuration
+(tests/test_jobs_tiles.py is the test of that).
 
-    PYTHONPATH=. python benchmarks/bench_jobs_scaling.py [--size 4096] [--spp 16] [--sweep 64]
+    PYTHONPATH=. python benchmarks/bench_jobs_scaling.py [--size 4096] [--spp 16] [--sweep 64] [--reps 5]
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import argparse
 import copy
 import hashlib
 import os
+import statistics
 import tempfile
 import time
 
@@ -38,12 +42,14 @@ def run_job(jobs: JobService, body: dict) -> tuple[float, dict]:
     t0 = time.perf_counter()
     view, _ = jobs.submit(body)
     while True:
-        view = jobs.view(view["id"])
-        if view["state"] in ("succeeded", "failed", "cancelled"):
+        rec = jobs.store.get(view["id"])  # the record alone: cheap to poll, unlike a sweep's whole view
+        if rec is not None and rec.state in ("succeeded", "failed", "cancelled"):
             break
-        time.sleep(0.02)
+        time.sleep(0.01)
+    elapsed = time.perf_counter() - t0
+    view = jobs.view(view["id"])
     assert view["state"] == "succeeded", view
-    return time.perf_counter() - t0, view
+    return elapsed, view
 
 
 def main() -> None:
@@ -51,48 +57,68 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=4096)
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--sweep", type=int, default=64)
+    ap.add_argument("--reps", type=int, default=5)
     args = ap.parse_args()
     limits = Limits(max_samples=1 << 30, max_photosites=1 << 26)
     big = copy.deepcopy(BASE)
     big["sensor"].update(rows=args.size, columns=args.size)
     big["sampling"]["samples_per_pixel"] = args.spp
-    times, digests = {}, {}
-    for workers in (1, 2):
-        cluster = local_cluster(workers)
-        try:
+    pitches = [3e-6 + 1e-7 * i for i in range(args.sweep)]
+    sweep = {"kind": "capture", "request": BASE, "sweep": {"sensor.pitch_m": pitches}, "reuse": False}
+    clusters = {w: local_cluster(w) for w in (1, 2)}
+    services = {}
+    times: dict[str, list[float]] = {k: [] for k in ("big1", "big2", "sweep1", "sweep2", "serial")}
+    digests = set()
+    try:
+        for w, cluster in clusters.items():
             settings = Settings(data_dir=tempfile.mkdtemp(), dask_scheduler=cluster.scheduler_address)
-            jobs = JobService(settings, limits)
-            run_job(jobs, {"kind": "capture", "request": BASE, "reuse": False})  # warm the workers
-            times[workers], view = run_job(jobs, {"kind": "capture", "request": big, "reuse": False})
-            digests[workers] = hashlib.sha256(jobs.result(view["id"], "exr")[0]).hexdigest()
-            if workers == 2:
-                pitches = [3e-6 + 1e-7 * i for i in range(args.sweep)]
-                t_sweep, parent = run_job(
-                    jobs, {"kind": "capture", "request": BASE, "sweep": {"sensor.pitch_m": pitches}, "reuse": False}
-                )
+            services[w] = JobService(settings, limits)
+            run_job(services[w], {"kind": "capture", "request": BASE, "reuse": False})  # warm the workers
+
+        def serial() -> float:
+            t0 = time.perf_counter()
+            for p in pitches:
+                one = copy.deepcopy(BASE)
+                one["sensor"]["pitch_m"] = p
+                encode(capture(one, limits), "exr")
+            return time.perf_counter() - t0
+
+        serial()  # warm this process
+        for rep in range(args.reps):
+            order = (1, 2) if rep % 2 == 0 else (2, 1)
+            for w in order:
+                t, view = run_job(services[w], {"kind": "capture", "request": big, "reuse": False})
+                times[f"big{w}"].append(t)
+                digests.add(hashlib.sha256(services[w].result(view["id"], "exr")[0]).hexdigest())
+            for w in order:
+                times[f"sweep{w}"].append(run_job(services[w], sweep)[0])
+            times["serial"].append(serial())
+            print(f"rep {rep + 1}: " + ", ".join(f"{k} {v[-1]:.2f} s" for k, v in times.items()), flush=True)
+    finally:
+        for jobs in services.values():
             jobs.close(10)
-        finally:
+        for cluster in clusters.values():
             cluster.close(timeout=10)
-    t0 = time.perf_counter()
-    for p in pitches:
-        one = copy.deepcopy(BASE)
-        one["sensor"]["pitch_m"] = p
-        encode(capture(one, limits), "exr")
-    t_serial = time.perf_counter() - t0
-    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    med = {k: statistics.median(v) for k, v in times.items()}
     print()
-    print("| what | 1 worker / serial (s) | 2 workers (s) | speed-up | target |")
+    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}; medians of {args.reps}")
+    print()
+    print("| what | baseline (s) | 2 workers (s) | speed-up | target |")
     print("|---|---|---|---|---|")
     print(
-        f"| {args.size}² zone plate, {args.spp} spp, one job | {times[1]:.1f} | {times[2]:.1f} | "
-        f"{times[1] / times[2]:.2f}× | ≥ 1.6× |"
+        f"| {args.size}² zone plate, {args.spp} spp, one job: 1 worker → 2 | {med['big1']:.2f} | {med['big2']:.2f} | "
+        f"**{med['big1'] / med['big2']:.2f}×** | ≥ 1.6× |"
     )
     print(
-        f"| sweep of {args.sweep} captures of 64², 16 spp | {t_serial:.1f} (in process, serial) | {t_sweep:.1f} | "
-        f"{t_serial / t_sweep:.2f}× | ≥ 1.7× |"
+        f"| sweep of {args.sweep} captures of 64², 16 spp: serial in process → 2 workers | {med['serial']:.2f} | "
+        f"{med['sweep2']:.2f} | **{med['serial'] / med['sweep2']:.2f}×** | ≥ 1.7× |"
+    )
+    print(
+        f"| the same sweep: 1 worker → 2 | {med['sweep1']:.2f} | {med['sweep2']:.2f} | "
+        f"{med['sweep1'] / med['sweep2']:.2f}× | — |"
     )
     print()
-    print(f"same EXR bytes with 1 and 2 workers: {digests[1] == digests[2]}")
+    print(f"same EXR bytes with 1 and 2 workers in every repetition: {len(digests) == 1}")
 
 
 if __name__ == "__main__":

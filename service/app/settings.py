@@ -77,7 +77,7 @@ class Settings(BaseSettings, Limits):
     )
     dask_workers: int = Field(0, ge=0, description="Worker processes of the LocalCluster; 0: one per CPU core.")
     max_queued_jobs: int = Field(64, ge=1, description="Jobs queued (not running) beyond which POST /v1/jobs is 503.")
-    max_running_jobs: int = Field(0, ge=0, description="Jobs run at once; 0: as many as the cluster has workers.")
+    max_running_jobs: int = Field(0, ge=0, description="Jobs run at once; 0: two per worker of the cluster.")
     max_sweep_children: int = Field(1024, ge=1, description="Most child jobs one sweep may expand to.")
     max_sweep_samples: int = Field(1 << 34, ge=1, description="Most samples of all a sweep's children together.")
     job_deadline_s: float = Field(3600.0, gt=0, description="Wall time after which a running job fails, seconds.")

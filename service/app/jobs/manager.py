@@ -71,6 +71,7 @@ class JobService:
         self.results = ResultStore(os.path.join(data_dir, "results"))
         self._lock = threading.RLock()
         self._retention_lock = threading.Lock()  # one retention pass at a time (runners call it as they finish)
+        self._parent_lock = threading.Lock()  # one sweep refresh at a time (see _refresh_parent)
         self._wake = threading.Condition(self._lock)
         self._queue: deque[str] = deque()
         self._live: dict[str, _Live] = {}
@@ -147,7 +148,8 @@ class JobService:
             with self._wake:
                 self._wake.notify_all()
             return
-        n = self.settings.max_running_jobs or max(1, self.workers)
+        # 0: two per worker, so each worker has the next job waiting while the API records the last one
+        n = self.settings.max_running_jobs or 2 * max(1, self.workers)
         for i in range(n):
             t = threading.Thread(target=self._runner, name=f"sensorium-job-{i}", daemon=True)
             t.start()
@@ -327,8 +329,14 @@ class JobService:
         return self.view(parent.id), True
 
     def _refresh_parent(self, parent_id: str) -> None:
-        """Derive a sweep's state, progress and summary table from its children and store them."""
-        kids = self.store.children(parent_id)
+        """Derive a sweep's state, progress and summary table from its children and store them.  Serialised:
+        two runners finishing children at once must not interleave their read and write (a stale read written
+        last would leave a finished sweep ``running``)."""
+        with self._parent_lock:
+            self._refresh_parent_locked(parent_id)
+
+    def _refresh_parent_locked(self, parent_id: str) -> None:
+        kids = self.store.children(parent_id, light=True)
         if not kids:
             return
         states = [k.state for k in kids]
@@ -560,7 +568,7 @@ class JobService:
                         "reused_from": k.reused_from,
                         "error": k.error,
                     }
-                    for k in self.store.children(rec.id)
+                    for k in self.store.children(rec.id, light=True)
                 ]
         else:
             if rec.sweep is not None:
@@ -639,7 +647,7 @@ class JobService:
         return self.view(job_id)
 
     def _delete(self, rec: JobRecord) -> None:
-        files = [rec.result_file] + [k.result_file for k in self.store.children(rec.id)]
+        files = [rec.result_file] + [k.result_file for k in self.store.children(rec.id, light=True)]
         self.store.delete(rec.id)
         for f in files:
             if f:

@@ -66,6 +66,14 @@ MIGRATIONS: list[str] = [
 SCHEMA_VERSION = len(MIGRATIONS)
 
 _JSON_FIELDS = ("request", "sweep", "progress", "plan", "timings", "summary", "error")
+#: the columns of a light read: every field but the request, plan and timings (the large JSON ones), which
+#: read back as {} / None — for the sweep table, retention and result bookkeeping, where a sweep's many
+#: children would otherwise each parse their whole request and plan
+_LIGHT = (
+    "seq, id, kind, state, '{}' AS request, request_hash, idempotency_key, parent_id, sweep, created_s, started_s, "
+    "finished_s, progress, summary, error, result_file, result_sha256, result_bytes, result_status, reused_from, "
+    "attempts"
+)
 
 
 class ResultLost(Exception):
@@ -242,9 +250,11 @@ class JobStore:
             rows = db.execute(sql, (*args, int(limit))).fetchall()
         return [JobRecord.from_row(r) for r in rows]
 
-    def children(self, parent_id: str) -> list[JobRecord]:
+    def children(self, parent_id: str, light: bool = False) -> list[JobRecord]:
+        """A sweep's children in order; ``light``: without their request, plan and timings."""
+        cols = _LIGHT if light else "*"
         with self._connect() as db:
-            rows = db.execute("SELECT * FROM jobs WHERE parent_id = ? ORDER BY seq", (parent_id,)).fetchall()
+            rows = db.execute(f"SELECT {cols} FROM jobs WHERE parent_id = ? ORDER BY seq", (parent_id,)).fetchall()
         return [JobRecord.from_row(r) for r in rows]
 
     def count(self, state: str) -> int:
@@ -258,17 +268,18 @@ class JobStore:
         return [JobRecord.from_row(r) for r in rows]
 
     def stored_results(self) -> list[JobRecord]:
-        """Records with a stored result, oldest finished first."""
+        """Records with a stored result, oldest finished first (light: without request, plan, timings)."""
         with self._connect() as db:
             rows = db.execute(
-                "SELECT * FROM jobs WHERE result_status = 'stored' ORDER BY finished_s, seq", ()
+                f"SELECT {_LIGHT} FROM jobs WHERE result_status = 'stored' ORDER BY finished_s, seq", ()
             ).fetchall()
         return [JobRecord.from_row(r) for r in rows]
 
     def finished_before(self, t_s: float) -> list[JobRecord]:
+        """Finished top-level jobs older than ``t_s`` (light: without request, plan, timings)."""
         with self._connect() as db:
             rows = db.execute(
-                "SELECT * FROM jobs WHERE state IN ('succeeded', 'failed', 'cancelled') AND finished_s < ? "
+                f"SELECT {_LIGHT} FROM jobs WHERE state IN ('succeeded', 'failed', 'cancelled') AND finished_s < ? "
                 "AND parent_id IS NULL ORDER BY seq",
                 (t_s,),
             ).fetchall()

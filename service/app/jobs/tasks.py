@@ -11,6 +11,8 @@ from __future__ import annotations
 import pickle
 import time
 
+from distributed import get_worker
+
 from service.app.jobs.kinds import run_kind, summary_of
 from service.app.jobs.tiles import RangeWork, TileRange, pack_moments
 from service.app.settings import get_settings
@@ -42,12 +44,21 @@ def run_task(kind: str, request: dict, limits: dict) -> dict:
     get_settings()  # configures the 3-D scene layer of this worker process (once)
     t0 = time.perf_counter()
     try:
-        result = run_kind(kind, request, Limits(**limits))
+        result = run_kind(kind, request, Limits(**{**limits, "workers": _threads(limits.get("workers", 1))}))
     except InputError as exc:  # returned as data: its (field, message) constructor does not unpickle
         return {"error": error_body(exc)}
     out = pack_result(kind, result)
     out["worker_s"] = time.perf_counter() - t0
     return out
+
+
+def _threads(default: int) -> int:
+    """This Dask worker's threads (its share of the machine's cores: threads beyond it only compete with the
+    other workers' — results do not depend on the thread count), or ``default`` outside a worker."""
+    try:
+        return max(1, int(get_worker().state.nthreads))
+    except (ValueError, AttributeError):
+        return int(default)
 
 
 def range_task(work: RangeWork, r: TileRange) -> dict:
