@@ -26,9 +26,10 @@ from service.engine.limits import Limits
 from service.scenes3d.builtin_scenes import BUILTINS
 from service.scenes3d.checking import check_description
 from service.scenes3d.config import overridden
+from service.scenes3d.drjit_rays import drjit_batch_rays
 from service.scenes3d.loading import to_mitsuba
 from service.scenes3d.ray_scene import build_ray_scene
-from service.scenes3d.renderer import LLVM_VARIANT, MI_LOCK, SCALAR_VARIANT, active_mitsuba, batch_rays, renderer
+from service.scenes3d.renderer import LLVM_VARIANT, MI_LOCK, SCALAR_VARIANT, active_mitsuba, renderer
 from service.scenes3d.transforms import transform_matrix
 from service.scenes3d.xml_scene import xml_to_dict
 
@@ -120,7 +121,11 @@ def test_cornell_box_agrees_with_mitsubas_own_perspective_render():
     assert np.all(np.isfinite(z))
     assert np.mean(np.abs(z) < 3) >= 0.95, np.round(z, 1)
     assert abs(z.mean()) < 0.35 and np.mean(z * z) < 2.0, (z.mean(), np.mean(z * z))
-    assert abs(r.mean.sum() / ref.sum() - 1) < 0.03
+    # the image sums agree within their Monte Carlo error (the path tracer's heavy tails make a fixed
+    # percentage seed-dependent: at this size both ray paths' sums scatter by ±4 % over seeds)
+    z_sum = (r.mean.sum() - ref.sum()) / math.sqrt(np.sum(r.std_error**2) + np.sum(ref_se**2))
+    assert abs(z_sum) < 3.5, z_sum
+    assert abs(r.mean.sum() / ref.sum() - 1) < 0.06
 
 
 def test_sphere_under_uniform_sky_closed_form():
@@ -253,19 +258,24 @@ def test_no_emitter_warns_and_is_black(client):
 
 
 # ---------------------------------------------------------------- determinism, batching, cache
-def test_same_bytes_under_any_tiling_threads_and_batch_padding():
-    """Rays are numbered canonically (photosite·n + sample), batched by id div B and seeded from their own u:
-    tiles that cut batches, fewer threads, or a second request give identical results."""
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy_rays", "drjit_rays"])
+def test_same_bytes_under_any_tiling_threads_and_batch_padding(compiled):
+    """Rays are numbered canonically (photosite·n + sample) and seeded from their own sample: tiles that cut
+    batches, fewer threads, or a second request give identical results — on the numpy reference path (batched
+    by id div B) and on the Dr.Jit path (batches of whole photosites, B div n of them, the last one padded)."""
     n, spp = (34, 2) if SCALAR else (48, 12)
     body = request({"kind": "mitsuba", "builtin": "cornell_box"}, n, pinhole_for(n, 40.0), spp)
-    with overridden(batch_rays=3000):  # not a divisor of any tile: partial, padded batches
-        a = capture(body, Limits(tile_samples=1 << 12, workers=2))
-        b = capture(body, Limits(tile_samples=1 << 22, workers=1))
+    with overridden(batch_rays=3000, drjit_batch_rays=3000):  # not a divisor of any tile: partial, padded batches
+        a = capture(body, Limits(tile_samples=1 << 12, workers=2, compiled_kernels=compiled))
+        b = capture(body, Limits(tile_samples=1 << 22, workers=1, compiled_kernels=compiled))
     assert np.array_equal(a.mean, b.mean) and np.array_equal(a.std_error, b.std_error)
-    if not SCALAR:
-        assert (
-            a.plan["renderer"]["mitsuba_calls"] > b.plan["renderer"]["mitsuba_calls"] >= math.ceil(n * n * spp / 3000)
-        )
+    if SCALAR:
+        return
+    calls_a, calls_b = a.plan["renderer"]["mitsuba_calls"], b.plan["renderer"]["mitsuba_calls"]
+    if compiled:
+        assert calls_a == calls_b == math.ceil(n * n / (3000 // spp))
+    else:
+        assert calls_a > calls_b >= math.ceil(n * n * spp / 3000)
 
 
 @pytest.mark.skipif(SCALAR, reason="the scalar fallback has no JIT kernels to cache")
@@ -287,7 +297,9 @@ def test_kernel_compiled_once_per_scene_and_batch_shape():
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert r.plan["renderer"]["cache"] == "hit"
     assert jit and all(k["cache_hit"] for k in jit)
-    assert {k["size"] for k in jit} == {batch_rays()}
+    # the traced kernel (rays and paths) has the batch's shape: here one batch of all 20 × 20 photosites'
+    # 64 rays (a request's numbers are opaque inputs, not literals); the rest are the moments' small reductions
+    assert max(k["size"] for k in jit) == min(drjit_batch_rays(), 20 * 20 * 64)
 
 
 def test_scene_cache_by_canonical_description_and_xml_converts_to_the_same_dict():

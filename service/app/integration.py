@@ -206,6 +206,11 @@ def integrate_plan(
             scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
             output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
         )  # fmt: skip
+    if est is None and fused and hasattr(scene, "integrate_plan") and not exclusive:
+        est = scene.integrate_plan(  # a 3-D scene: rays traced and reduced in Dr.Jit
+            sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
+            channels=channels, output_matrix=output_matrix, neighbour_sum=neighbour_sum,
+        )  # fmt: skip
     extra = {}
     if exclusive:  # a tiled integrator: each range by the compiled kernel where it applies
         weights = _kernel_weights(scene, optics, responses, iplan, output_matrix, channels) if fused else None

@@ -62,6 +62,9 @@ class Settings(BaseSettings, Limits):
         "loads, else scalar), llvm_ad_spectral or scalar_spectral.",
     )
     mitsuba_batch: int = Field(1 << 18, ge=1024, description="Rays per Mitsuba call (fixed batch shape).")
+    mitsuba_drjit_batch: int = Field(
+        1 << 20, ge=1024, description="Most rays per traced kernel of the Dr.Jit ray path (whole photosites)."
+    )
     mitsuba_scalar_max_rays: int = Field(
         1 << 20, ge=1, description="Most rays one request may trace with the scalar_spectral fallback."
     )
@@ -114,6 +117,7 @@ class Settings(BaseSettings, Limits):
             variant=self.mitsuba_variant,
             llvm_path=self.drjit_libllvm_path or None,
             batch_rays=self.mitsuba_batch,
+            drjit_batch_rays=self.mitsuba_drjit_batch,
             scalar_max_rays=self.mitsuba_scalar_max_rays,
             cache_scenes=self.mitsuba_cache,
         )

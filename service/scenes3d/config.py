@@ -53,7 +53,11 @@ class Scene3DConfig:
         environment (Dr.Jit reads that variable itself; see :mod:`service.scenes3d.renderer`).  None:
         unset, Dr.Jit searches the usual places.
     batch_rays : int
-        Rays per Mitsuba call (the kernel is compiled once per scene and batch shape); at least 1024.
+        Rays per Mitsuba call of the numpy reference path (the kernel is compiled once per scene and batch
+        shape); at least 1024.
+    drjit_batch_rays : int
+        Most lanes of one traced kernel of the Dr.Jit ray path (:mod:`service.scenes3d.drjit_rays`): whole
+        photosites per batch, about 40 bytes per lane; at least 1024.
     scalar_max_rays : int
         Most rays one request may trace in the scalar_spectral fallback (about 17 µs each).
     cache_scenes : int
@@ -68,6 +72,7 @@ class Scene3DConfig:
     variant: str = "auto"
     llvm_path: str | None = None
     batch_rays: int = 1 << 18
+    drjit_batch_rays: int = 1 << 20
     scalar_max_rays: int = 1 << 20
     cache_scenes: int = 4
 

@@ -54,6 +54,7 @@ from service.engine.imaging import splitmix64
 from service.engine.optics import CameraPose
 from service.scenes3d.builtin_scenes import BUILTINS
 from service.scenes3d.checking import check_description
+from service.scenes3d.drjit_rays import applies, integrate_rays
 from service.scenes3d.loading import LoadedScene, load
 from service.scenes3d.renderer import (
     LLVM_VARIANT,
@@ -95,6 +96,8 @@ class RayScene:
         self.batches = 0
         self.non_finite = 0
         self.trace_s = 0.0
+        self.ray_path: str | None = None  # "drjit" or "numpy": which path traced this capture's rays
+        self.batch_lanes = 0
         self._lock = threading.Lock()
 
     def radiance(self, x, y, t=None, wavelength_nm=None, direction=None):
@@ -123,11 +126,35 @@ class RayScene:
         t0 = time.perf_counter()
         out, calls, bad = self.loaded.trace(o, d, w, ids, np.asarray(seeds, dtype=np.uint32).reshape(-1))
         with self._lock:
+            self.ray_path = self.ray_path or "numpy"
+            self.batch_lanes = batch_rays() if self.loaded.variant == LLVM_VARIANT else 1
             self.rays += n
             self.batches += calls
             self.non_finite += bad
             self.trace_s += time.perf_counter() - t0
         return out
+
+    def account(self, rays: int, batches: int, non_finite: int, seconds: float, lanes: int) -> None:
+        """Add rays traced, traced kernel launches (of ``lanes`` lanes each), rays with non-finite radiance and
+        seconds of the Dr.Jit path to the plan's counts."""
+        with self._lock:
+            self.ray_path = "drjit"
+            self.batch_lanes = lanes
+            self.rays += rays
+            self.batches += batches
+            self.non_finite += non_finite
+            self.trace_s += seconds
+
+    def integrate_plan(
+        self, photosites, optics, responses, plan, sampler, n: int, r: int, seed: int, *, channels=1,
+        output_matrix=None, neighbour_sum=None,
+    ):  # fmt: skip
+        """The whole capture in Dr.Jit (:func:`service.scenes3d.drjit_rays.integrate_rays`: rays, hero
+        wavelengths, Mitsuba's paths and the replicate moments in traced kernels), or None where that path does
+        not apply (the caller then integrates :func:`service.engine.imaging.make_ray_integrand` in numpy)."""
+        if not applies(self, photosites, optics, plan, sampler, channels, output_matrix):
+            return None
+        return integrate_rays(self, photosites, optics, responses, sampler.name, n, r, seed, neighbour_sum)
 
     def radiance_range(self) -> tuple[float, float]:
         """(0, peak): the peak is the largest radiance seen by a fixed probe of 4096 rays from the camera
@@ -226,7 +253,8 @@ class RayScene:
             },
             "rays_traced": self.rays,
             "mitsuba_calls": self.batches,
-            "batch_rays": batch_rays() if r.variant == LLVM_VARIANT else 1,
+            "ray_path": self.ray_path,
+            "batch_rays": self.batch_lanes or (batch_rays() if r.variant == LLVM_VARIANT else 1),
             "trace_s": self.trace_s,
             "wavelengths_per_ray": WAVELENGTHS_PER_RAY,
             "units": {"length": "m", "spectral_radiance": self.units},
