@@ -440,8 +440,9 @@ def test_split_photosites_keep_the_canonical_ray_numbering_of_3d_scenes():
         "optics": {"kind": "pinhole", "focal_length_m": 3.4e-5, "f_number": 8},
         "sampling": {"samples_per_pixel": 16, "seed": 1},
     }
-    a = engine.capture(body, Limits(tile_samples=1 << 22, workers=1))
-    b = engine.capture(body, Limits(tile_samples=8, workers=2))
+    # the numpy reference ray path (the Dr.Jit path does not tile: tests/test_mitsuba.py checks its batches)
+    a = engine.capture(body, Limits(tile_samples=1 << 22, workers=1, compiled_kernels=False))
+    b = engine.capture(body, Limits(tile_samples=8, workers=2, compiled_kernels=False))
     np.testing.assert_array_equal(a.mean, b.mean)
     np.testing.assert_allclose(a.std_error, b.std_error, rtol=1e-12)
     assert b.plan["renderer"]["mitsuba_calls"] > a.plan["renderer"]["mitsuba_calls"]
