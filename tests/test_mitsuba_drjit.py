@@ -139,11 +139,12 @@ def test_inverse_cdf_matches_the_reference_sampler():
         mi = active_mitsuba()
         k = _Kernel.__new__(_Kernel)
         k.mi, k.dr = mi, dr
-        cdf, lam, k.nodes = _cdf_tables(qs)
-        k.cdf, k.lam = mi.Float(cdf), mi.Float(lam)
+        cdf, lam, guide, k.nodes = _cdf_tables(qs)
+        k.cdf, k.lam, k.guide = mi.Float(cdf), mi.Float(lam), mi.UInt32(guide)
+        k.K_o = dr.opaque(mi.UInt32, k.nodes)
         for c in range(len(qs)):
             want = ref.sample(u.astype(np.float64), np.full(u.shape, c))
-            got = np.array(k._inverse_cdf(mi.UInt32(c * k.nodes) + 0 * mi.UInt32(np.arange(u.size)), mi.Float(u)))
+            got = np.array(k._inverse_cdf(mi.UInt32(c) + 0 * mi.UInt32(np.arange(u.size)), mi.Float(u)))
             # float32 (Mitsuba's wavelengths): near u = 1 the CDF steps by ~1e-7, a few ULPs of float32
             assert np.max(np.abs(got - want)) < 0.1, np.max(np.abs(got - want))
             assert np.median(np.abs(got - want)) < 1e-3

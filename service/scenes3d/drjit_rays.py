@@ -35,8 +35,8 @@ Space-Efficient Statistically Good Algorithms for Random Number Generation", HMC
 
 Wavelengths
     λ_j = CDF⁻¹((u + j/4) mod 1), j = 0..3, CDF that of Q_c(λ)·λ of the photosite's class, as in the reference
-    path, inverted as ``np.interp`` inverts it there (binary search in the same 0.25-nm CDF table of
-    :class:`service.engine.imaging.WavelengthSampler`, linear within the interval), in float32.
+    path, inverted as ``np.interp`` inverts it there (the interval found in the same 0.25-nm CDF table of
+    :class:`service.engine.imaging.WavelengthSampler` from a guide table, linear within it), in float32.
 
 Moments
     Per photosite, in float64: the replicate means, M2 = Σ_r (mean_r − mean)², and the within-replicate sum of
@@ -63,8 +63,10 @@ __all__ = ["CDF_NODES_MIN", "SAMPLERS", "applies", "drjit_batch_rays", "integrat
 
 #: samplers the Dr.Jit path draws itself (others: the numpy reference path)
 SAMPLERS = ("random", "jittered")
-#: fewest nodes of the padded per-class CDF tables (their node count is a literal of the kernel)
+#: fewest nodes of the padded per-class CDF tables
 CDF_NODES_MIN = 4096
+#: u-cells of the guide table that starts the search of the inverse CDF
+GUIDE_CELLS = 1 << 14
 
 _GOLDEN = 0x9E3779B97F4A7C15
 _MASK64 = 0xFFFFFFFFFFFFFFFF
@@ -94,19 +96,25 @@ def drjit_batch_rays() -> int:
     return max(MIN_BATCH_RAYS, current().drjit_batch_rays)
 
 
-def _cdf_tables(responses) -> tuple[np.ndarray, np.ndarray, int]:
-    """(CDFs, wavelengths (nm), nodes per class): :class:`service.engine.imaging.WavelengthSampler`'s
-    0.25-nm tables of Q_c(λ)·λ, one per class, padded to a power of two ≥ :data:`CDF_NODES_MIN` nodes
-    (CDF 1 at the last wavelength), float32, so that most sensors share one kernel."""
+def _cdf_tables(responses) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """(CDFs, wavelengths (nm), guide, nodes per class): :class:`service.engine.imaging.WavelengthSampler`'s
+    0.25-nm tables of Q_c(λ)·λ, one per class, padded to a power of two ≥ :data:`CDF_NODES_MIN` nodes (CDF 1
+    at the last wavelength), float32, so that most sensors share one kernel; ``guide`` (classes ·
+    :data:`GUIDE_CELLS`) holds, for each u-cell [k/K, (k+1)/K), the last node whose CDF ≤ k/K, where the
+    search for u's interval starts (a guide table: Chen, H.-C. & Asau, Y. (1974), "On generating random
+    variates from an empirical distribution", AIIE Transactions 6(2), 163–166)."""
     ws = WavelengthSampler(list(responses))
     G = len(ws.grid)
     nodes = max(CDF_NODES_MIN, 1 << (G - 1).bit_length())
-    cdf = np.ones((len(ws.cdfs), nodes))
-    lam = np.full((len(ws.cdfs), nodes), ws.grid[-1])
+    cdf = np.ones((len(ws.cdfs), nodes), dtype=np.float32)
+    lam = np.full((len(ws.cdfs), nodes), ws.grid[-1], dtype=np.float32)
+    guide = np.empty((len(ws.cdfs), GUIDE_CELLS), dtype=np.uint32)
+    cells = (np.arange(GUIDE_CELLS) / GUIDE_CELLS).astype(np.float32)
     for c, table in enumerate(ws.cdfs):
         cdf[c, :G] = table
         lam[c, :G] = ws.grid
-    return cdf.reshape(-1).astype(np.float32), lam.reshape(-1).astype(np.float32), nodes
+        guide[c] = np.clip(np.searchsorted(cdf[c], cells, side="right") - 1, 0, nodes - 2)
+    return cdf.reshape(-1), lam.reshape(-1), guide.reshape(-1), nodes
 
 
 def integrate_rays(
@@ -185,8 +193,8 @@ class _Kernel:
         pattern = np.zeros((1, 1), dtype=np.uint32) if cls is None else np.asarray(cls, dtype=np.uint32)
         self.pr_o, self.pc_o = of(U, pattern.shape[0]), of(U, pattern.shape[1])
         self.pattern = U(pattern.reshape(-1))
-        cdf, lam, self.nodes = _cdf_tables(responses)
-        self.cdf, self.lam = F(cdf), F(lam)
+        cdf, lam, guide, self.nodes = _cdf_tables(responses)
+        self.cdf, self.lam, self.guide = F(cdf), F(lam), U(guide)
         self.K_o = of(U, self.nodes)
         basis = scene.camera.basis()
         self.M = [[of(F, float(basis[i, j])) for j in range(3)] for i in range(3)]
@@ -217,12 +225,20 @@ class _Kernel:
         i, _ = dr.while_loop((i0, i0 >= mo), lambda i, go: go, body)
         return (i + key) % mo
 
-    def _inverse_cdf(self, base, u):
-        """λ (nm) = CDF⁻¹(u) of the class tables starting at ``base``, as ``np.interp(u, cdf, λ)``: the first
-        node with CDF > u by binary search, then linear interpolation in the bracketing interval."""
+    def _inverse_cdf(self, cls, u):
+        """λ (nm) = CDF⁻¹(u) of class ``cls``'s table, as ``np.interp(u, cdf, λ)``: the interval [j, j + 1] with
+        CDF_j ≤ u < CDF_{j+1}, found by walking from the guide table's start (one or two steps but in the
+        tails of Q·λ), then linear interpolation in it."""
         dr, F, U = self.dr, self.mi.Float, self.mi.UInt32
-        h = dr.binary_search(0, self.nodes - 1, lambda i: dr.gather(F, self.cdf, base + i) <= u)
-        j = dr.clip(U(h), 1, self.nodes - 1) - 1
+        base = cls * self.K_o
+        cell = dr.minimum(U(u * float(GUIDE_CELLS)), GUIDE_CELLS - 1)
+        j0 = dr.gather(U, self.guide, cls * GUIDE_CELLS + cell)
+        last = self.K_o - 2
+
+        def more(j):
+            return (j < last) & (dr.gather(F, self.cdf, base + j + 1) <= u)
+
+        (j,) = dr.while_loop((j0,), more, lambda j: (j + 1,))
         c0 = dr.gather(F, self.cdf, base + j)
         c1 = dr.gather(F, self.cdf, base + j + 1)
         l0 = dr.gather(F, self.lam, base + j)
@@ -294,12 +310,11 @@ class _Kernel:
         dw = [M[i][0] * d[0] + M[i][1] * d[1] + M[i][2] * d[2] for i in range(3)]
         # 4 hero wavelengths of the photosite's class
         cls = dr.gather(U, self.pattern, (row % self.pr_o) * self.pc_o + col % self.pc_o)
-        base = cls * self.K_o
         lams = []
         for q in range(4):
             uq = ul + q / 4
             uq = dr.select(uq >= 1.0, uq - 1.0, uq)
-            lams.append(self._inverse_cdf(base, uq))
+            lams.append(self._inverse_cdf(cls, uq))
         ray = mi.Ray3f(mi.Point3f(*ow), mi.Vector3f(*dw), 0.0, mi.Spectrum(*lams))
         self.sampler.seed(U(_splitmix64(dr, key ^ U64(0x5EED)) >> 32), N)
         L, _, _ = self.integrator.sample(self.scene, self.sampler, ray, None, active)
