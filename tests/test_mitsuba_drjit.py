@@ -169,3 +169,14 @@ def test_kernel_cached_across_cameras_seeds_and_pitches():
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert jit and all(k["cache_hit"] for k in jit), [(k["size"], k["cache_hit"]) for k in jit]
+
+
+def test_exr_output_and_the_plan_use_the_drjit_path():
+    """Float32 (OpenEXR) results take the same Dr.Jit path; the plan says which path traced the rays."""
+    req = body("sphere_envmap", 8, 16)
+    a = capture(req, output_format="exr")
+    b = capture(req)
+    c = capture(req, NUMPY)
+    assert a.plan["renderer"]["ray_path"] == b.plan["renderer"]["ray_path"] == "drjit"
+    assert c.plan["renderer"]["ray_path"] == "numpy"
+    np.testing.assert_allclose(np.asarray(a.mean, dtype=np.float64), b.mean, rtol=1e-6)
