@@ -21,10 +21,17 @@ from service.engine.limits import Limits
 
 LIMITS = Limits(tile_samples=4096)  # the smallest tiles (one sampler block, 1024 photosites): many ranges
 
+#: a diffraction-limited thin lens: the numpy path (the compiled kernel has no PSF), tile by tile
 LENS = {
     "scene": {"kind": "slanted_edge", "angle_deg": 5, "contrast": 0.6, "mean_radiance": 0.01},
     "sensor": {"kind": "ccd", "rows": 80, "columns": 72, "pitch_m": 5e-6, "fill_factor": 0.8},
-    "optics": {"kind": "thin_lens", "focal_length_m": 0.01, "f_number": 2.8, "scene_distance_m": 1.0},
+    "optics": {
+        "kind": "thin_lens",
+        "focal_length_m": 0.01,
+        "f_number": 2.8,
+        "scene_distance_m": 1.0,
+        "diffraction": True,
+    },
     "exposure_s": 0.01,
     "sampling": {"sampler": "sobol", "samples_per_pixel": 32, "seed": 7, "method": "monte_carlo"},
     "output_quantity": "dn",

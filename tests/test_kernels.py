@@ -44,8 +44,17 @@ def _request(scene: dict, sampler: str, spp: int = 16, rows: int = 23, columns: 
 
 
 def _both(request: dict):
-    fast = capture(request, Limits())
-    ref = capture(request, Limits(compiled_kernels=False))
+    kernels.warm_up()  # waits for a background warm-up (a capture meanwhile would take the numpy path)
+    runs = []
+    run = kernels._run
+    kernels._run = lambda *args: (runs.append(1), run(*args))
+    try:
+        fast = capture(request, Limits())
+        assert runs, "the compiled kernel did not run"
+        ref = capture(request, Limits(compiled_kernels=False))
+        assert len(runs) == 1
+    finally:
+        kernels._run = run
     return fast, ref
 
 
@@ -148,7 +157,7 @@ def test_kernel_applies_only_where_it_should():
     est = kernels.integrate_plan_area(scene, sites, Contact(), grey, plan, _sampler("sobol"), 16, 4, 1)
     assert est is not None and est.mean.shape == (16,)
     lens = ThinLens(focal_length_m=0.01, f_number=4, scene_distance_m=2.0, focus_distance_m=2.0)
-    plan_lens = plan_imaging(scene, sites, lens, shutter, grey, method="monte_carlo")
+    plan_lens = plan_imaging(scene, sites, lens, shutter, grey, method="monte_carlo", diffraction=True)
     assert not kernels.plan_applies(plan_lens, lens)
     assert kernels.integrate_plan_area(scene, sites, lens, grey, plan_lens, _sampler("sobol"), 16, 4, 1) is None
     closed = plan_imaging(scene, sites, Contact(), shutter, grey)  # the planner's closed form: nothing to sample

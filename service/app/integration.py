@@ -19,13 +19,12 @@ import numpy as np
 
 from service.engine.bands import BAND_PHOTOSITES, BandedEstimate, integrate_plan_area_banded
 from service.engine.errors import InputError, LimitError
-from service.engine.imaging import make_integrand, plan_imaging, spectral_weights
+from service.engine.imaging import make_integrand, plan_imaging
 from service.engine.integrator import Moments, integrate_function
-from service.engine.kernels import area_moments, integrate_plan_area, kernel_scene, plan_applies, warm_up
+from service.engine.kernels import area_moments_plan, fallback_reason, integrate_plan_area, warm_up
 from service.engine.limits import Limits
 from service.engine.pooling import neighbour_sum_for
 from service.engine.samplers import make_sampler
-from service.engine.scenes import spectral_basis
 
 __all__ = [
     "POISSON_PATTERN_MAX",
@@ -192,19 +191,23 @@ def integrate_plan(
     t1 = time.perf_counter()
     est = None
     override = _INTEGRATOR.get()
-    fused = limits.compiled_kernels and not adaptive and iplan.dims > 0
+    # the kernel forms each photosite's moments in one step: where the numpy path would split a photosite's
+    # samples over several steps (more than tile_samples) its sums are formed in another order
+    fused = limits.compiled_kernels and not adaptive and iplan.dims > 0 and n <= limits.tile_samples
     exclusive = getattr(override, "exclusive", False)
     banded = np.dtype(dtype) == np.float32 or sites.count > BAND_PHOTOSITES
+    check = getattr(override, "check", None)  # a cancellable override's check (deadline, disconnect)
     if fused and banded and not exclusive:  # large grids: in bands of rows
         est = integrate_plan_area_banded(
-            scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
+            scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset, shutter=shutter,
             output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
-            dtype=dtype,
+            dtype=dtype, check=check,
         )  # fmt: skip
     elif fused and not exclusive:  # the fused kernel where it applies
         est = integrate_plan_area(
-            scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset,
+            scene, sites, optics, responses, iplan, sampler, n, r, sampling.seed + seed_offset, shutter=shutter,
             output_matrix=output_matrix, channels=channels, neighbour_sum=neighbour_sum, workers=limits.workers,
+            check=check,
         )  # fmt: skip
     if est is None and fused and hasattr(scene, "integrate_plan") and not exclusive:
         est = scene.integrate_plan(  # a 3-D scene: rays traced and reduced in Dr.Jit
@@ -213,12 +216,17 @@ def integrate_plan(
         )  # fmt: skip
     extra = {}
     if exclusive:  # a tiled integrator: each range by the compiled kernel where it applies
-        weights = _kernel_weights(scene, optics, responses, iplan, output_matrix, channels) if fused else None
+        seed = sampling.seed + seed_offset
+        why = "compiled kernels off, adaptive or nothing sampled" if not fused else None
+        why = why or fallback_reason(
+            scene, sites, optics, responses, iplan, sampler, n, r, seed,
+            shutter=shutter, output_matrix=output_matrix, channels=channels,
+        )  # fmt: skip
         extra["compiled"] = (
             None
-            if weights is None
+            if why is not None
             else functools.partial(
-                _compiled_range, scene, sites, optics, sampler, n, r, sampling.seed + seed_offset, weights
+                _compiled_range, scene, sites, optics, responses, iplan, shutter, sampler, n, r, seed
             )
         )
     if est is None:
@@ -257,26 +265,21 @@ def integrate_plan(
     }
 
 
-def _kernel_weights(scene, optics, responses, iplan, output_matrix, channels) -> np.ndarray | None:
-    """The compiled kernel's class weights for a made plan (as :func:`integrate_plan_area` takes them), or None
-    where it does not apply."""
-    if not plan_applies(iplan, optics, output_matrix, channels) or kernel_scene(scene) is None:
-        return None
-    basis = spectral_basis(scene)
-    if basis is not None and len(basis) != 1:
-        return None
-    W, _ = spectral_weights(list(responses), basis)
-    return np.ascontiguousarray(W[:, 0])
-
-
-def _compiled_range(scene, sites, optics, sampler, n, r, seed, weights, first, stop, threads) -> Moments | None:
+def _compiled_range(
+    scene, sites, optics, responses, iplan, shutter, sampler, n, r, seed, first, stop, threads
+) -> Moments | None:
     """The compiled kernel's moments of photosites ``first`` .. ``stop − 1`` (a range of a tiled integration),
     or None where it does not apply or is still loading."""
-    mom = area_moments(scene, sites, optics, sampler, n, r, seed, weights, first, stop, threads)
+    mom = area_moments_plan(
+        scene, sites, optics, responses, iplan, sampler, n, r, seed,
+        first=first, stop=stop, shutter=shutter, workers=threads,
+    )  # fmt: skip
     if mom is None:
         return None
-    mean, m2, ssw, _spare = mom
-    return Moments(first, np.broadcast_to(np.int64(r), (stop - first,)), mean, m2, ssw)
+    mean = mom["dmean"]
+    assert mean is not None and mom["shift"] is not None and mom["m2"] is not None
+    mean += mom["shift"]
+    return Moments(first, np.broadcast_to(np.int64(r), (stop - first,)), mean, mom["m2"], mom["ssw"])
 
 
 def plan_summary(iplan, est, info, sampling) -> dict:

@@ -3,7 +3,7 @@
 :func:`integrate_plan_area_banded` gives the estimate :func:`service.engine.kernels.integrate_plan_area` gives,
 bit for bit, without full-size float64 temporaries: each band of rows (with the halo the 5 × 5 neighbourhoods
 need, rounded out to whole blocks of the sampler's counter-keyed streams) gets its moments from
-:func:`service.engine.kernels.area_moments` and its standard errors from
+:func:`service.engine.kernels.area_moments_plan` and its standard errors from
 :func:`service.engine.integrator.pooled_error` over the very same row blocks the whole-image call uses, and only
 the band's own rows are copied into the outputs — float32 where the output is float32 anyway (OpenEXR), so an
 8192² capture holds two float32 images and one float64 image of degrees of freedom instead of six float64
@@ -23,12 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from service.engine.imaging import ImagingPlan, spectral_weights
+from service.engine.imaging import ImagingPlan
 from service.engine.integrator import Estimate, pooled_error
-from service.engine.kernels import area_moments, kernel_scene, plan_applies
+from service.engine.kernels import area_moments_plan, plan_applies
 from service.engine.pooling import GridNeighbourSum, NeighbourSum
 from service.engine.samplers import BLOCK, Sampler
-from service.engine.scenes import spectral_basis
 
 __all__ = ["BAND_PHOTOSITES", "CHUNK", "BandedEstimate", "SquareMean", "integrate_plan_area_banded"]
 
@@ -145,19 +144,17 @@ def integrate_plan_area_banded(
     workers: int = 2,
     dtype: Any = np.float64,
     band_photosites: int | None = None,
+    shutter: Any = None,
+    check: Any = None,
 ) -> BandedEstimate | None:
     """:func:`service.engine.kernels.integrate_plan_area` in bands of rows, with ``mean`` and ``std_error`` in
     ``dtype`` (float64 or float32: the float64 values rounded once); ``dof`` kept (float64) only for float64
     outputs; ``band_photosites`` (default :data:`BAND_PHOTOSITES`) sets the band height.  None where the
-    kernel does not apply."""
-    if not plan_applies(plan, optics, output_matrix, channels) or kernel_scene(scene) is None:
+    kernel does not apply.  ``shutter`` and ``check`` as for :func:`service.engine.kernels.area_moments_plan`."""
+    if not plan_applies(plan, optics, output_matrix, channels):
         return None
     if neighbour_sum is not None and type(neighbour_sum) is not GridNeighbourSum:
         return None
-    basis = spectral_basis(scene)
-    if basis is not None and len(basis) != 1:
-        return None
-    W, _ = spectral_weights(list(responses), basis)
     n, R = int(samples_per_photosite), int(replicates)
     m = n // max(1, R)
     rows, cols, count = int(photosites.rows), int(photosites.columns), int(photosites.count)
@@ -177,10 +174,15 @@ def integrate_plan_area_banded(
         h0, h1 = max(0, r0 - halo), min(rows, r1 + halo)
         start = (h0 * cols) // BLOCK * BLOCK
         stop = min(count, -(-(h1 * cols) // BLOCK) * BLOCK)
-        mom = area_moments(scene, photosites, optics, sampler, n, R, seed, W[:, 0], start, stop, workers)
-        if mom is None:  # the kernels are still loading: the caller takes the numpy path
+        mom = area_moments_plan(
+            scene, photosites, optics, responses, plan, sampler, n, R, seed,
+            first=start, stop=stop, shutter=shutter, workers=workers, check=check,
+        )  # fmt: skip
+        if mom is None:  # not for the kernel, or it is still loading: the caller takes the numpy path
             return None
-        mean_b, m2_b, ssw_b, spare = mom
+        mean_b, m2_b, ssw_b, spare = mom["dmean"], mom["m2"], mom["ssw"], mom["shift"]
+        assert mean_b is not None and m2_b is not None and spare is not None
+        mean_b += spare
         k = np.broadcast_to(np.int64(R), (stop - start,))
         ns = None if neighbour_sum is None else _BandSum(neighbour_sum, r0, r1, start)
         mean_b, se_b, dof_b = pooled_error(mean_b, m2_b, ssw_b, k, m, ns, out=spare)

@@ -206,7 +206,7 @@ def integrate_function(
 @dataclass
 class Moments:
     """The finished moments of photosites ``first`` .. ``first + len(k) − 1``, a range of whole tiles, as
-    :func:`integrate_tiles` (or the compiled kernel, :func:`service.engine.kernels.area_moments`) computes
+    :func:`integrate_tiles` (or the compiled kernel, :func:`service.engine.kernels.area_moments_plan`) computes
     them: per photosite k replicates, ``mean`` (shift + mean of the replicate means relative to it, the
     sum :func:`integrate_function` forms), ``m2`` (Σ of the replicate means' squared deviations) and ``ssw``
     (the within-replicate Σ of squares; None for one sample per replicate), in the integrand's units (squared

@@ -55,8 +55,9 @@ class Limits(BaseModel):
         True,
         description=(
             "Integrate with the compiled numba kernels (service.engine.kernels) where they apply (box photosites, "
-            "contact imaging, an analytic scene, only the area sampled); false: always the numpy reference path. "
-            "Both give the same bytes."
+            "an analytic scene with its motion, flicker and spectrum; contact, pinhole or thin-lens optics without "
+            "diffraction; area, pupil, time and wavelength sampled as planned); false: always the numpy reference "
+            "path. Both give the same bytes."
         ),
     )
     max_pattern_points: int = Field(

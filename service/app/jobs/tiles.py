@@ -9,7 +9,7 @@ needs every photosite's neighbours) is computed afterwards from the assembled mo
 :func:`service.engine.integrator.integrate_function` does — the same bytes under any split, any number of
 workers and any order of completion (``tests/test_jobs_tiles.py``).
 
-Where the compiled area kernel applies (:func:`service.engine.kernels.area_moments`), each range is integrated
+Where the compiled area kernel applies (:func:`service.engine.kernels.area_moments_plan`), each range is integrated
 by it, as a synchronous capture is; elsewhere by the numpy integrator
 (:func:`service.engine.integrator.integrate_tiles`) — the same moments bit for bit either way.  Adaptive
 requests (``target_rel_error``), whose later rounds depend on the pooled error of the earlier ones, are
@@ -140,6 +140,7 @@ def local_map(token: CancelToken | None = None, workers: int = 1) -> Mapper:
         with ThreadPoolExecutor(max_workers=workers) as pool:
             yield from pool.map(lambda r: one(work, r), ranges)
 
+    mapper.check = token.check if token is not None else None  # type: ignore[attr-defined]
     return mapper
 
 
@@ -164,6 +165,8 @@ class TiledIntegrator:
         self.used = False  # whether a tiled integration ran (the plan reports it)
         self.compiled_ranges = 0  # ranges the compiled kernel integrated (in the last call)
         self.ranges = 0  # ranges in the last call
+        # the mapper's cancellation check, which the compiled kernel calls between chunks (integration.py)
+        self.check: Callable[[], None] | None = getattr(mapper, "check", None)
 
     def __call__(
         self,
