@@ -9,6 +9,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import sys
 import threading
 import time
 
@@ -222,6 +223,10 @@ def _install_job_errors(app: FastAPI) -> None:
         return JSONResponse(status_code=503, content=body, headers={"Retry-After": "1"})
 
 
+#: the GIL switch interval of the API process, seconds (see create_app)
+GIL_SWITCH_INTERVAL_S = 0.001
+
+
 def create_app(
     limits: Limits | None = None,
     max_body_bytes: int | None = None,
@@ -233,6 +238,9 @@ def create_app(
     default the service's (:func:`service.app.settings.get_settings`); ``job_service`` defaults to one made
     from them on first use."""
     settings = settings or get_settings()
+    # the event loop (health checks, polls, job events) waits at most this long for the GIL while simulation
+    # threads hold it (CPython's default is 5 ms; a handful of busy threads then delay it by tens of ms)
+    sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
     warm_kernels_in_background()  # the compiled kernels load in the background (benchmarks/bench_perf_coldstart.py)
     max_body_bytes = settings.max_body_bytes if max_body_bytes is None else max_body_bytes
     max_concurrent = settings.max_concurrent if max_concurrent is None else max_concurrent

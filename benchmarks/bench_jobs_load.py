@@ -1,6 +1,7 @@
 """Load test of the service (issue 13): 16 clients for 60 s on 127.0.0.1 against ``python -m service serve``
 with its own LocalCluster, a mix of small synchronous captures and displays, job submissions (polled and
-fetched) and job listings, while a 17th client probes GET /v1/health every 50 ms.
+fetched) and job listings, while a 17th client probes GET /v1/health every 50 ms — from a process of its own,
+so that its latency is the server's, not the wait of its thread for the GIL of the 16 clients' process.
 
 Reports: requests by status (errors are anything but 2xx and the documented 503s), health latency p50/p99/max,
 and the resident memory of the service's whole process group (API + Dask workers), sampled every second.
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import collections
 import copy
+import multiprocessing
 import os
 import random
 import signal
@@ -106,6 +108,20 @@ def client_loop(url: str, end: float, seed: int, counts: collections.Counter, er
                     errors.append((tag, r.status_code, r.text[:200]))
 
 
+def probe(url: str, end: float, results) -> None:
+    """GET /v1/health every 50 ms until ``end`` (time.monotonic, the same clock in every process); puts the
+    latencies (seconds) on ``results``."""
+    out: list[float] = []
+    with httpx.Client(base_url=url, timeout=30) as c:
+        while time.monotonic() < end:
+            t0 = time.perf_counter()
+            r = c.get("/v1/health")
+            out.append(time.perf_counter() - t0)
+            assert r.status_code == 200
+            time.sleep(0.05)
+    results.put(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--clients", type=int, default=16)
@@ -143,28 +159,24 @@ def main() -> None:
         threads = [
             threading.Thread(target=client_loop, args=(url, end, i, counts, errors, lock)) for i in range(args.clients)
         ]
-        health: list[float] = []
         rss: list[int] = []
 
-        def probe():
-            with httpx.Client(base_url=url, timeout=30) as c:
-                next_rss = 0.0
-                while time.monotonic() < end:
-                    t0 = time.perf_counter()
-                    r = c.get("/v1/health")
-                    health.append(time.perf_counter() - t0)
-                    assert r.status_code == 200
-                    if time.monotonic() > next_rss:
-                        rss.append(rss_bytes(proc.pid))
-                        next_rss = time.monotonic() + 1.0
-                    time.sleep(0.05)
+        def sample_rss():
+            while time.monotonic() < end:
+                rss.append(rss_bytes(proc.pid))
+                time.sleep(1.0)
 
-        prober = threading.Thread(target=probe)
+        results = multiprocessing.get_context("spawn").Queue()
+        prober = multiprocessing.get_context("spawn").Process(target=probe, args=(url, end, results))
+        prober.start()
+        sampler = threading.Thread(target=sample_rss)
         t0 = time.monotonic()
-        for t in [*threads, prober]:
+        for t in [*threads, sampler]:
             t.start()
-        for t in [*threads, prober]:
+        for t in [*threads, sampler]:
             t.join()
+        health = results.get(timeout=120)
+        prober.join(30)
         wall = time.monotonic() - t0
         h = np.asarray(health) * 1e3
         print(f"## Load: {args.clients} clients × {args.seconds:g} s, {args.workers} Dask workers ({wall:.0f} s wall)")

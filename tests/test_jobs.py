@@ -83,6 +83,36 @@ def test_validated_and_cost_checked_before_queueing(make_jobs_app, assert_proble
     assert jobs.store.count("queued") == 0
 
 
+def test_every_kind_is_cost_checked_before_queueing(make_jobs_app, assert_problem):
+    """Characterizations, 3-D scenes, patterns, and sweeps of them: refused with the synchronous endpoint's
+    413/422 naming the field before anything is queued."""
+    client, jobs = make_jobs_app(limits=Limits(max_samples=10_000, max_pattern_points=1000))
+    char = {"sensor": {"preset": "imx174"}, "seed": 1}  # the default ROI × frames: far over 10 000
+    assert_problem(client.post("/v1/jobs", json={"kind": "characterize", "request": char}), 413, "request.roi_rows")
+    sweep = {
+        "kind": "characterize",
+        "request": {**char, "roi_rows": 4, "roi_columns": 4},
+        "sweep": {"steps": [10, 200]},
+    }
+    r = client.post("/v1/jobs", json=sweep)  # the first child fits, the second does not
+    assert_problem(r, 413, "request.roi_rows")
+    assert "sweep child" in r.json()["detail"][0]["message"]
+    three_d = {**capture(rows=8, columns=8), "scene": {"kind": "mitsuba", "builtin": "cornell_box"}}
+    assert_problem(client.post("/v1/jobs", json={"kind": "capture", "request": three_d}), 422, "request.optics")
+    posed = {**capture(rows=8, columns=8), "camera": {"origin": [0, 0, 1], "target": [0, 0, 0], "up": [0, 1, 0]}}
+    assert_problem(client.post("/v1/jobs", json={"kind": "capture", "request": posed}), 422, "request.camera")
+    pattern = {"sampler": "poisson_disk", "count": 5000}
+    assert_problem(client.post("/v1/jobs", json={"kind": "pattern", "request": pattern}), 413, "request.count")
+    r = client.post("/v1/jobs", json={"kind": "pattern", "request": {"sampler": "jittered", "grid": [40, 40]}})
+    assert_problem(r, 413, "request.grid")
+    assert client.get("/v1/jobs").json() == {"jobs": [], "next_cursor": None}  # nothing was queued
+    # what fits is queued and runs
+    small = {**char, "roi_rows": 4, "roi_columns": 4, "steps": 10}
+    r = client.post("/v1/jobs", json={"kind": "characterize", "request": small})
+    assert r.status_code == 202, r.text
+    assert wait_for(client, r.json()["id"])["state"] == "succeeded"
+
+
 def test_failed_job_keeps_its_error_body(make_jobs_app):
     # a mosaic whose f_max is over the spectrum limit passes the cone count check and fails when it runs
     client, _ = make_jobs_app(limits=Limits(max_spectrum_terms=100))

@@ -29,7 +29,7 @@ from service.app.validation import validated
 from service.engine.errors import InputError, LimitError
 from service.engine.limits import Limits
 
-__all__ = ["characterization", "characterize"]
+__all__ = ["characterization", "characterization_cost", "characterize"]
 
 
 def characterize(request, limits: Limits | None = None) -> dict:
@@ -42,22 +42,8 @@ def characterize(request, limits: Limits | None = None) -> dict:
     """
     request = validated(CharacterizationRequest, request)
     full = from_spec(request.sensor)
-    r0, c0 = default_roi(full)
-    rows = min(request.roi_rows or r0, full.rows)
-    cols = min(request.roi_columns or c0, full.columns)
-    ccd = dataclasses.replace(full, rows=rows, columns=cols)
+    ccd, channels, _cost = _checked(request, full, limits or get_settings())
     names = ccd.class_names
-    channels = request.channels or names
-    limits = limits or get_settings()
-    cost = rows * cols * frames_per_channel(request) * len(channels)
-    if cost > limits.max_samples:
-        raise LimitError(
-            "roi_rows",
-            f"{rows}×{cols} pixels × {frames_per_channel(request)} frames × "
-            f"{len(channels)} channels = {cost} pixel-frames exceed the limit of "
-            f"{limits.max_samples} (SENSORIUM_MAX_SAMPLES): shrink the ROI, the steps or "
-            "the channels",
-        )
     curves = ccd.quantum_efficiency_curves()
     out = []
     for name in channels:
@@ -71,7 +57,7 @@ def characterize(request, limits: Limits | None = None) -> dict:
         "standard": EMVA_RELEASE,
         "sensor": request.sensor.model_dump(mode="json"),
         "conditions": {
-            "roi": [rows, cols],
+            "roi": [ccd.rows, ccd.columns],
             "exposure_s": request.exposure_s,
             "illumination_f_number": request.illumination_f_number,
             "pixel_area_m2": full.pitch_m**2,
@@ -94,6 +80,32 @@ def characterize(request, limits: Limits | None = None) -> dict:
         ],
     }
     return _json_ready(result)
+
+
+def characterization_cost(request, limits: Limits) -> int:
+    """Validate a characterization request and check its cost (ROI pixels × frames × channels, the
+    pixel-frames it simulates) against ``limits.max_samples`` without simulating anything (LimitError, 413);
+    returns the cost."""
+    request = validated(CharacterizationRequest, request)
+    return _checked(request, from_spec(request.sensor), limits)[2]
+
+
+def _checked(request, full, limits: Limits):
+    r0, c0 = default_roi(full)
+    rows = min(request.roi_rows or r0, full.rows)
+    cols = min(request.roi_columns or c0, full.columns)
+    ccd = dataclasses.replace(full, rows=rows, columns=cols)
+    channels = request.channels or ccd.class_names
+    cost = rows * cols * frames_per_channel(request) * len(channels)
+    if cost > limits.max_samples:
+        raise LimitError(
+            "roi_rows",
+            f"{rows}×{cols} pixels × {frames_per_channel(request)} frames × "
+            f"{len(channels)} channels = {cost} pixel-frames exceed the limit of "
+            f"{limits.max_samples} (SENSORIUM_MAX_SAMPLES): shrink the ROI, the steps or "
+            "the channels",
+        )
+    return ccd, channels, cost
 
 
 def characterization(request, limits: Limits | None = None) -> CharacterizationResult:

@@ -19,7 +19,7 @@ from service.engine import analysis, poisson
 from service.engine.errors import LimitError
 from service.engine.limits import Limits
 
-__all__ = ["aliasing", "filter_description", "filter_list", "pattern"]
+__all__ = ["aliasing", "filter_description", "filter_list", "pattern", "pattern_cost"]
 
 
 def pattern(request, limits: Limits | None = None, output_format: str | None = None) -> PatternResult:
@@ -51,6 +51,25 @@ def pattern(request, limits: Limits | None = None, output_format: str | None = N
             "set include_points false or use format=png",
         )
     return PatternResult(pat, spectrum, include_points=req.include_points)
+
+
+def pattern_cost(request, limits: Limits) -> int:
+    """Validate a pattern request and check what its limits allow before anything is generated: the number
+    of points (``limits.max_pattern_points``, LimitError naming count, grid or radius) and a Poisson-disk
+    set's work (``limits.max_pattern_work``).  Returns the (expected) number of points."""
+    req = validated(PatternRequest, request)
+    if req.sampler == "poisson_disk":
+        _check_poisson_cost(req, limits)
+    if req.radius is not None:
+        field, n = "radius", 4.0 * poisson.PACKING_FRACTION[req.method] / (math.pi * req.radius**2)
+    elif req.count is not None:
+        field, n = "count", float(req.count)
+    else:
+        assert req.grid is not None  # exactly one of count, grid and radius
+        field, n = "grid", float(req.grid[0]) * float(req.grid[1])
+    if n > limits.max_pattern_points:
+        raise LimitError(field, f"about {n:.0f} points exceed the limit of {limits.max_pattern_points}")
+    return int(n)
 
 
 def _check_poisson_cost(req: PatternRequest, limits: Limits) -> None:

@@ -79,6 +79,9 @@ class Settings(BaseSettings, Limits):
         None, description="Address of an existing Dask scheduler (tcp://host:8786); unset: an in-process LocalCluster."
     )
     dask_workers: int = Field(0, ge=0, description="Worker processes of the LocalCluster; 0: one per CPU core.")
+    dask_worker_nice: int = Field(
+        10, ge=0, le=19, description="OS scheduling niceness of the LocalCluster's workers (0: the API's own)."
+    )
     max_queued_jobs: int = Field(64, ge=1, description="Jobs queued (not running) beyond which POST /v1/jobs is 503.")
     max_running_jobs: int = Field(0, ge=0, description="Jobs run at once; 0: two per worker of the cluster.")
     max_sweep_children: int = Field(1024, ge=1, description="Most child jobs one sweep may expand to.")

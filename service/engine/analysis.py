@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from scipy import fft as sfft
+from threadpoolctl import threadpool_limits
 
 from service.engine import filters as _filters
 from service.engine import poisson, samplers
@@ -140,11 +141,14 @@ def power_spectrum(points: npt.ArrayLike, f_max: int | None = None, limits: Limi
     f = np.arange(-f_max, f_max + 1, dtype=np.float64)
     S = np.zeros((F, F), dtype=np.complex128)
     chunk = max(1, min(n, (1 << 22) // F))
-    for s in range(0, n, chunk):
-        q = p[s : s + chunk]
-        ex = np.exp(-2j * math.pi * np.outer(q[:, 0], f))  # (n, F): f_x
-        ey = np.exp(-2j * math.pi * np.outer(q[:, 1], f))  # (n, F): f_y
-        S += ey.T @ ex  # rows f_y, columns f_x
+    # one BLAS thread: a multi-threaded BLAS sums the product in an order that depends on its thread count,
+    # and the bytes must not (tests/test_jobs_blas.py)
+    with threadpool_limits(limits=1, user_api="blas"):
+        for s in range(0, n, chunk):
+            q = p[s : s + chunk]
+            ex = np.exp(-2j * math.pi * np.outer(q[:, 0], f))  # (n, F): f_x
+            ey = np.exp(-2j * math.pi * np.outer(q[:, 1], f))  # (n, F): f_y
+            S += ey.T @ ex  # rows f_y, columns f_x
     P = (S.real**2 + S.imag**2) / n
     fy, fx = np.meshgrid(f, f, indexing="ij")
     ring = np.rint(np.hypot(fx, fy)).astype(np.int64)

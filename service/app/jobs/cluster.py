@@ -12,7 +12,7 @@ import time
 from collections.abc import Iterator
 
 import dask
-from distributed import Client, LocalCluster
+from distributed import Client, LocalCluster, WorkerPlugin
 
 from service.app.jobs.tasks import range_task, warm_worker
 from service.app.jobs.tiles import CancelToken, Mapper, RangeWork, TileRange, unpack_moments
@@ -38,11 +38,41 @@ def local_cluster(workers: int) -> LocalCluster:
         )
 
 
+class Niceness(WorkerPlugin):
+    """Runs each worker process (every thread of it, and so the threads it starts later) at OS niceness
+    ``nice``, so that on the API's own machine the compute yields the CPU to the API's event loop (health
+    checks, polls) while it is saturated.  Registered with the scheduler: applied to restarted workers too."""
+
+    name = "sensorium-niceness"
+
+    def __init__(self, nice: int) -> None:
+        self.nice = int(nice)
+
+    def setup(self, worker) -> None:
+        renice_process(self.nice)
+
+
+def renice_process(nice: int) -> None:
+    """Set this process's threads to niceness ``nice`` (never lower than they are: raising priority needs
+    privileges).  Linux applies niceness per thread, hence every task of /proc/self/task."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            if os.getpriority(os.PRIO_PROCESS, tid) < nice:
+                os.setpriority(os.PRIO_PROCESS, tid, nice)
+        except OSError:  # a thread that ended meanwhile, or no /proc
+            pass
+
+
 class Cluster:
     """A Dask client on ``address`` or on a LocalCluster of ``workers`` processes (0: one per CPU core), one
-    thread each (numpy kernels release the GIL, but the integrand's Python does not)."""
+    thread each (numpy kernels release the GIL, but the integrand's Python does not), run at OS niceness
+    ``nice`` (a LocalCluster only: it shares the API's machine)."""
 
-    def __init__(self, address: str | None = None, workers: int = 0) -> None:
+    def __init__(self, address: str | None = None, workers: int = 0, nice: int = 0) -> None:
         self.local: LocalCluster | None = None
         if address:
             self.client = Client(address, set_as_default=False)
@@ -50,6 +80,8 @@ class Cluster:
             n = workers or os.cpu_count() or 1
             self.local = local_cluster(n)
             self.client = Client(self.local, set_as_default=False)
+            if nice:
+                self.client.register_plugin(Niceness(nice))
         self.address = self.client.scheduler.address
 
     def warm(self) -> None:

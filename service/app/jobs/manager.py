@@ -138,7 +138,9 @@ class JobService:
         from service.app.jobs.cluster import Cluster  # noqa: PLC0415  (Dask loads on the first job)
 
         try:
-            self._cluster = Cluster(self.settings.dask_scheduler, self.settings.dask_workers)
+            self._cluster = Cluster(
+                self.settings.dask_scheduler, self.settings.dask_workers, self.settings.dask_worker_nice
+            )
             self.workers = self._cluster.workers()
             self._cluster.warm()
         except Exception as exc:  # noqa: BLE001  (reported by health and in failed jobs)
@@ -509,12 +511,13 @@ class JobService:
         client = self._cluster.client
         fut = client.submit(run_task, rec.kind, rec.request, self.limits.model_dump(), pure=False)
         try:
-            while True:
-                try:
-                    return fut.result(timeout=0.25)
-                except TimeoutError:
-                    live.progress = {"fraction": 0.0, "elapsed_s": time.monotonic() - live.started, "eta_s": None}
-                    live.token.check()
+            # polled, not fut.result(timeout=…): distributed's sync() can lose a result whose wait times out
+            # just as it arrives (an UnboundLocalError under load)
+            while not fut.done():
+                live.progress = {"fraction": 0.0, "elapsed_s": time.monotonic() - live.started, "eta_s": None}
+                live.token.check()
+                time.sleep(0.02)
+            return fut.result()
         except Cancelled as c:
             fut.cancel()
             if c.reason != _SHUTDOWN:  # stopping: the cluster closes anyway
