@@ -5,7 +5,8 @@ camera (origin (0, 0, 3.9), 40° horizontal field) and the same spectral band: t
 sensitivity Q(λ) (constant 0.6 over 400–700 nm), as a photon-weighted band Q·λ/∫Q·λ.
 
 - ours: ``service.capture`` with a pinhole, jittered aperture samples, 4 hero wavelengths per ray,
-  Mitsuba's path tracer along our rays (``integrator.sample`` on batches of 2¹⁸ rays);
+  Mitsuba's path tracer along our rays (``integrator.sample``; the Dr.Jit ray path, see
+  ``bench_perf_mitsuba.py`` for it against the numpy ray path);
 - Mitsuba: ``mi.render`` with a ``perspective`` sensor, ``box`` filter, ``independent`` sampler and a
   ``specfilm`` whose one band is Q·λ/∫Q·λ.
 

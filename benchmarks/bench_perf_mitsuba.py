@@ -1,8 +1,8 @@
 """3-D captures along the sensor's rays against ``mi.render`` at equal samples per pixel, as a time ratio.
 
-For each scene — the Cornell box (``mitsuba.cornell_box()``, path tracer max_depth 8) and the textured plane (an
+For each scene — the Cornell box (``mitsuba.cornell_box()``, path tracer max_depth 8), the textured plane (an
 emitting 8 × 8 checkerboard texture, max_depth 2: the cheapest paths, so what surrounds the tracing weighs most)
-— one run interleaves, ``--repeats`` times (≥ 5):
+and the textured Cornell box (its floor and back wall under a 512² bitmap texture) — one run interleaves, ``--repeats`` times (≥ 5):
 
 * ``drjit``: ``service.capture`` as shipped (rays, hero wavelengths, Mitsuba's paths and the replicate moments in
   Dr.Jit, then the pooled error model), warm (scene loaded, kernels cached);
@@ -16,7 +16,7 @@ and checks the images agree: Σ ours / Σ (mi.render × pixel-mean cos⁴θ) −
 beside its Monte Carlo standard error from ours.
 
 Usage: python benchmarks/bench_perf_mitsuba.py [--n 128] [--spp 64] [--repeats 5] [--numpy] [--profile]
-(about 1 minute quiet for the defaults with --numpy; --profile prints Dr.Jit's per-kernel times of one capture
+(about 1.5 minutes quiet for the defaults with --numpy; --profile prints Dr.Jit's per-kernel times of one capture
 of each scene against one mi.render.)
 """
 
@@ -34,6 +34,7 @@ from _common import LoadMonitor, environment_lines, load_line, md_table
 from service import capture
 from service.app.settings import get_settings
 from service.engine.limits import Limits
+from service.scenes3d import assets
 from service.scenes3d.builtin_scenes import BUILTINS
 from service.scenes3d.checking import check_description
 from service.scenes3d.loading import to_mitsuba
@@ -41,7 +42,23 @@ from service.scenes3d.renderer import MI_LOCK, active_mitsuba, batch_rays, rende
 
 PITCH = 5e-6
 FOV = 40.0
-SCENES = ("cornell_box", "textured_plane")
+SCENES = ("cornell_box", "textured_plane", "textured_cornell")
+
+
+def scene_desc(scene: str) -> dict:
+    """The scene description: a built-in, or ``textured_cornell`` — the Cornell box with its floor and back wall
+    diffuse under a bitmap texture (the service's 512² zone-plate EXR, ``builtin:zone_plate``)."""
+    if scene in BUILTINS:
+        return BUILTINS[scene].make()
+    d = BUILTINS["cornell_box"].make()
+    d["textured"] = {"type": "diffuse", "reflectance": {"type": "bitmap", "filename": "builtin:zone_plate"}}
+    for part in ("floor", "back"):
+        d[part]["bsdf"] = {"type": "ref", "id": "textured"}
+    return d
+
+
+def camera(scene: str) -> dict:
+    return BUILTINS[scene if scene in BUILTINS else "cornell_box"].camera
 
 
 def focal(n: int) -> float:
@@ -49,9 +66,14 @@ def focal(n: int) -> float:
 
 
 def request(scene: str, n: int, spp: int, seed: int = 1) -> dict:
+    spec = (
+        {"kind": "mitsuba", "builtin": scene}
+        if scene in BUILTINS
+        else {"kind": "mitsuba", "scene_dict": scene_desc(scene)}
+    )
     return {
-        "scene": {"kind": "mitsuba", "builtin": scene},
-        "camera": BUILTINS[scene].camera,
+        "scene": spec,
+        "camera": camera(scene),
         "sensor": {"kind": "ccd", "rows": n, "columns": n, "pitch_m": PITCH},
         "optics": {"kind": "pinhole", "focal_length_m": focal(n), "f_number": 8},
         "sampling": {"samples_per_pixel": spp, "seed": seed},
@@ -76,8 +98,10 @@ def reference_scene(scene: str, n: int):
     wl = np.linspace(q.support_nm[0] + 1e-6, q.support_nm[1] - 1e-6, 301)
     band = q(wl) * wl
     band /= np.trapezoid(band, wl)
-    cam = BUILTINS[scene].camera
-    d = to_mitsuba(mi, check_description(BUILTINS[scene].make(), "x").desc, {})
+    cam = camera(scene)
+    checked = check_description(scene_desc(scene), "x")
+    resolved = {ref: assets.resolve(ref, "x") for ref in checked.assets}
+    d = to_mitsuba(mi, checked.desc, resolved)
     d["sensor"] = {
         "type": "perspective",
         "fov": FOV,

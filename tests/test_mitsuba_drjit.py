@@ -25,11 +25,25 @@ PITCH = 5e-6
 NUMPY = Limits(compiled_kernels=False)
 
 
+def textured_cornell() -> dict:
+    """The Cornell box with its floor and back wall diffuse under the service's zone-plate bitmap texture."""
+    d = BUILTINS["cornell_box"].make()
+    d["textured"] = {"type": "diffuse", "reflectance": {"type": "bitmap", "filename": "builtin:zone_plate"}}
+    for part in ("floor", "back"):
+        d[part]["bsdf"] = {"type": "ref", "id": "textured"}
+    return d
+
+
 def body(scene: str, n: int, spp: int, *, optics=None, sampler="jittered", seed=3, sensor=None, replicates=None):
     f = n * PITCH / 2 / math.tan(math.radians(40.0) / 2)
+    spec = (
+        {"kind": "mitsuba", "builtin": scene}
+        if scene in BUILTINS
+        else {"kind": "mitsuba", "scene_dict": textured_cornell()}
+    )
     req = {
-        "scene": {"kind": "mitsuba", "builtin": scene},
-        "camera": BUILTINS[scene].camera,
+        "scene": spec,
+        "camera": BUILTINS[scene if scene in BUILTINS else "cornell_box"].camera,
         "sensor": sensor or {"kind": "ccd", "rows": n, "columns": n, "pitch_m": PITCH},
         "optics": optics or {"kind": "pinhole", "focal_length_m": f, "f_number": 8},
         "sampling": {"samples_per_pixel": spp, "seed": seed, "sampler": sampler},
@@ -54,6 +68,7 @@ def agree(a, b):
         ("cornell_box", "random", True),
         ("textured_plane", "jittered", True),
         ("sphere_envmap", "random", False),
+        ("textured_cornell", "jittered", False),
     ],
 )
 def test_drjit_path_agrees_with_the_numpy_reference(scene, sampler, thin):
@@ -61,7 +76,8 @@ def test_drjit_path_agrees_with_the_numpy_reference(scene, sampler, thin):
     optics = None
     if thin:
         f = n * PITCH / 2 / math.tan(math.radians(40.0) / 2)
-        focus = float(np.linalg.norm(np.subtract(BUILTINS[scene].camera["target"], BUILTINS[scene].camera["origin"])))
+        cam = BUILTINS[scene].camera
+        focus = float(np.linalg.norm(np.subtract(cam["target"], cam["origin"])))
         optics = {"kind": "thin_lens", "focal_length_m": f, "f_number": 1.0, "focus_distance_m": 0.7 * focus}
     req = body(scene, n, spp, optics=optics, sampler=sampler, replicates=8)
     a = capture(req)
@@ -180,3 +196,18 @@ def test_exr_output_and_the_plan_use_the_drjit_path():
     assert a.plan["renderer"]["ray_path"] == b.plan["renderer"]["ray_path"] == "drjit"
     assert c.plan["renderer"]["ray_path"] == "numpy"
     np.testing.assert_allclose(np.asarray(a.mean, dtype=np.float64), b.mean, rtol=1e-6)
+
+
+def test_wavelength_tables_cached_by_the_sensitivities():
+    """The tables are rebuilt for other sensitivities and reused for the same ones."""
+    from sensor_models.spec import CCDSensor
+    from service.app.build import build_ccd
+    from service.scenes3d.drjit_rays import _cdf_tables, _cdf_tables_cached
+
+    mono = build_ccd(CCDSensor.model_validate({"kind": "ccd"})).quantum_efficiency_curves()
+    rgb = build_ccd(CCDSensor.model_validate({"preset": "imx363"})).quantum_efficiency_curves()
+    a, b = _cdf_tables_cached(mono), _cdf_tables_cached(rgb)
+    assert _cdf_tables_cached(mono) is a and _cdf_tables_cached(rgb) is b
+    for got, want in zip(b, _cdf_tables(rgb)):
+        np.testing.assert_array_equal(got, want)
+    assert a[0].size != b[0].size

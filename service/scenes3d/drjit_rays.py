@@ -45,8 +45,11 @@ Moments
 
 from __future__ import annotations
 
+import hashlib
 import math
+import threading
 import time
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -94,6 +97,37 @@ def applies(
 def drjit_batch_rays() -> int:
     """Most lanes of one traced kernel (``drjit_batch_rays`` of the configuration, at least 1024)."""
     return max(MIN_BATCH_RAYS, current().drjit_batch_rays)
+
+
+_TABLES: OrderedDict[str, tuple[np.ndarray, np.ndarray, np.ndarray, int]] = OrderedDict()
+_TABLES_LOCK = threading.Lock()
+_TABLES_KEPT = 16
+
+
+def _cdf_tables_cached(responses) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """:func:`_cdf_tables`, kept for the last few sensitivities (keyed by the SHA-256 of their tables), so a
+    repeated sensor does not rebuild them."""
+    h = hashlib.sha256()
+    for q in responses:
+        w, v = getattr(q, "wavelengths_nm", None), getattr(q, "values", None)
+        if not isinstance(w, np.ndarray) or not isinstance(v, np.ndarray):
+            return _cdf_tables(responses)
+        h.update(np.ascontiguousarray(w, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(v, dtype=np.float64).tobytes())
+        h.update(repr(getattr(q, "lines", ())).encode())
+        h.update(b"|")
+    key = h.hexdigest()
+    with _TABLES_LOCK:
+        hit = _TABLES.get(key)
+        if hit is not None:
+            _TABLES.move_to_end(key)
+            return hit
+    tables = _cdf_tables(responses)
+    with _TABLES_LOCK:
+        _TABLES[key] = tables
+        while len(_TABLES) > _TABLES_KEPT:
+            _TABLES.popitem(last=False)
+    return tables
 
 
 def _cdf_tables(responses) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -193,7 +227,7 @@ class _Kernel:
         pattern = np.zeros((1, 1), dtype=np.uint32) if cls is None else np.asarray(cls, dtype=np.uint32)
         self.pr_o, self.pc_o = of(U, pattern.shape[0]), of(U, pattern.shape[1])
         self.pattern = U(pattern.reshape(-1))
-        cdf, lam, guide, self.nodes = _cdf_tables(responses)
+        cdf, lam, guide, self.nodes = _cdf_tables_cached(responses)
         self.cdf, self.lam, self.guide = F(cdf), F(lam), U(guide)
         self.K_o = of(U, self.nodes)
         basis = scene.camera.basis()
