@@ -22,7 +22,9 @@ are the previous error model, each photosite's own replicate spread (t with R �
 
 Writes benchmarks/CALIBRATION.md.
 
-Usage: python benchmarks/bench_calibration.py [--quick] [--only SUBSTRING]
+Usage: python benchmarks/bench_calibration.py [--quick] [--only SUBSTRING] [--part analytic|referenced] [--cost]
+(--quick: 16 and 64 spp, 2 seeds, the fast development subset; --cost: only the error model's time, with and
+without its similarity pass, in one interleaved run)
 """
 
 from __future__ import annotations
@@ -36,8 +38,9 @@ from _common import HERE, environment_lines, md_table
 from scipy import stats
 
 from service import app as engine
-from service.engine.integrator import integrate
+from service.engine.integrator import integrate, pooled_error
 from service.engine.photosites import BoxAperture, GridPhotosites
+from service.engine.pooling import GridNeighbourSum
 from service.engine.samplers import SAMPLER_NAMES, make_sampler
 from service.engine.scenes import Checkerboard, SlantedEdge, ZonePlate
 
@@ -107,11 +110,13 @@ def referenced_cases(quick):
     return [*out, ("Cornell box (Mitsuba)", cornell, (32, 32), 4096 if quick else 16384)]
 
 
-def _request(parts, rows, cols, sampler, spp, seed):
+def _request(parts, rows, cols, sampler, spp, seed, replicates=None):
     body = {k: v for k, v in parts.items() if k != "sensor_extra"}
     body["sensor"] = {"kind": "ccd", "rows": rows, "columns": cols, "pitch_m": PITCH, "fill_factor": 1}
     body["sensor"].update(parts.get("sensor_extra", {}))
     body["sampling"] = {"sampler": sampler, "samples_per_pixel": spp, "seed": seed, "method": "monte_carlo"}
+    if replicates is not None:
+        body["sampling"]["replicates"] = replicates
     body["output_quantity"] = "filtered_radiance"
     return body
 
@@ -128,6 +133,12 @@ def exact_and_mask(scene, rows, cols, levels):
         tol = 1e-9 * (hi - lo)
         mask = (exact > lo + tol) & (exact < hi - tol)
     return sites, exact, mask
+
+
+def _single_pattern(acc, parts, rows, cols, sampler, spp, seed, exact, mask):
+    """The uncalibrated price reference: the same capture with ``replicates: 1`` (the full pattern, no error)."""
+    r1 = engine.capture(_request(parts, rows, cols, sampler, spp, seed, replicates=1))
+    acc["e1"].append((np.abs(r1.mean - exact)[mask]) ** 2)
 
 
 def _accumulate(acc, r, exact, mask):
@@ -155,6 +166,7 @@ def _row(label, sampler, spp, acc, extra):
         label,
         sampler,
         spp,
+        f"{np.sqrt(m['e1']):.4g}" if "e1" in m else "–",
         f"{np.sqrt(m['e']):.4g}",
         f"{np.sqrt(m['se']):.4g}",
         f"{m['c2']:.3f} / {m['p2']:.3f}",
@@ -168,7 +180,7 @@ def _row(label, sampler, spp, acc, extra):
 
 def run(spps, seeds, samplers, only, quick, part="all"):
     rows_out = []
-    new = lambda: {k: [] for k in ("e", "se", "c2", "c4", "p2", "p4", "z", "oc2", "oc4", "op2", "op4", "oz")}  # noqa: E731
+    new = lambda: {k: [] for k in ("e1", "e", "se", "c2", "c4", "p2", "p4", "z", "oc2", "oc4", "op2", "op4", "oz")}  # noqa: E731
     for label, spec, scene, (rows, cols), levels in analytic_cases() if part != "referenced" else []:
         if only and only not in label:
             continue
@@ -179,6 +191,7 @@ def run(spps, seeds, samplers, only, quick, part="all"):
                 for seed in seeds:
                     r = engine.capture(_request(spec, rows, cols, sampler, spp, seed))
                     _accumulate(acc, r, exact, mask)
+                    _single_pattern(acc, spec, rows, cols, sampler, spp, seed, exact, mask)
                     R = r.plan["replicates"]
                     own = integrate(scene, sites, make_sampler(sampler), spp, R, seed)
                     ose = own.std_error.reshape(rows, cols)[mask]
@@ -211,16 +224,48 @@ def run(spps, seeds, samplers, only, quick, part="all"):
                 for seed in seeds:
                     r = engine.capture(_request(parts, rows, cols, sampler, spp, seed))
                     _accumulate(acc, r, exact, mask)
+                    _single_pattern(acc, parts, rows, cols, sampler, spp, seed, exact, mask)
                 extra = f"{ref_spp}-spp reference (RMS se {ref_rms:.2g}), {int(mask.sum())} photosites"
                 rows_out.append(_row(label, sampler, spp, acc, extra))
                 print(" | ".join(str(c) for c in rows_out[-1]), flush=True)
     return rows_out
 
 
+class _PlainGrid(GridNeighbourSum):
+    """The grid neighbour sum without similarity sums: ``pooled_error`` then stops at the plain pool."""
+
+    def _local(self, row0):
+        return lambda a: self._sum_rows(a, row0)
+
+
+def cost(sizes=(1024, 2048), reps=7):
+    """Seconds of ``pooled_error`` with and without the similarity pass, interleaved in one process."""
+    rng = np.random.default_rng(0)
+    for n in sizes:
+        count = n * n
+        k = np.full(count, 4, dtype=np.int64)
+        mean = rng.random(count)
+        m2 = rng.random(count) * (rng.random(count) > 0.3)
+        ssw = rng.random(count) * (m2 > 0)
+        pools = {"plain": _PlainGrid(n, n), "similarity": GridNeighbourSum(n, n)}
+        times = {name: [] for name in pools}
+        pooled_error(mean, m2, ssw, k, 4, pools["similarity"])  # compile
+        for _ in range(reps):
+            for name, pool in pools.items():
+                t0 = time.perf_counter()
+                pooled_error(mean, m2, ssw, k, 4, pool)
+                times[name].append(time.perf_counter() - t0)
+        p, s = (float(np.median(times[x])) for x in ("plain", "similarity"))
+        print(
+            f"pooled_error {n}² photosites, 16 spp as 4 × 4: plain {p:.3f} s, with similarity {s:.3f} s, ratio {s / p:.2f}"
+        )
+
+
 HEADER = [
     "scene",
     "sampler",
     "spp",
+    "replicates 1: true RMSE (no error)",
     "true RMSE",
     "RMS std_error",
     "±2SE coverage / promised",
@@ -241,12 +286,16 @@ def main():
     ap.add_argument("--samplers", default=",".join(RANDOMISED))
     ap.add_argument("--part", choices=("all", "analytic", "referenced"), default="all")
     ap.add_argument("--out", default=str(HERE / "CALIBRATION.md"))
+    ap.add_argument("--cost", action="store_true", help="only time pooled_error with and without the similarity pass")
     args = ap.parse_args()
+    if args.cost:
+        cost()
+        return
     spps = (16, 64) if args.quick else (16, 64, 256)
     seeds = range(2) if args.quick else range(4)
     t0 = time.perf_counter()
     rows = run(spps, seeds, args.samplers.split(","), args.only, args.quick, args.part)
-    misses = [r for r in rows if r[7] != "yes"]
+    misses = [r for r in rows if r[8] != "yes"]
     text = "\n".join(
         [
             "# Calibration of std_error",
@@ -258,17 +307,20 @@ def main():
             "with |error| ≤ k·std_error; 'promised' is the mean over them of P(|t_ν| ≤ k) at the reported "
             "degrees of freedom ν; 'within 0.03' says whether both coverages are within 0.03 of their promise "
             "(else by how much they differ). 'own' is the previous error model (each photosite's own replicates, "
-            "t with R − 1 dof) on the same samples, for the analytic contact scenes.",
+            "t with R − 1 dof) on the same samples, for the analytic contact scenes. 'replicates 1' is the "
+            "uncalibrated price reference: the same capture with `replicates: 1` (one full pattern of N points, "
+            "no error estimate) — its true RMSE beside the calibrated capture's.",
             "",
             "Error model measured (service/engine/integrator.py, `pooled_error`): each photosite's replicate "
-            "variance pooled over its 5 × 5 same-class neighbourhood, weighted by the neighbours' sample "
-            "variances (an empirical-Bayes moderated variance, Smyth 2004, with a spatial prior as Monte Carlo "
-            "renderers filter variance estimates, Rousselle et al. 2012); dof = Kish-effective number of pooled "
-            "estimates × (R − 1); photosites whose own samples never varied get at most the rule-of-three bound "
-            "3·s̄/N; floor s/N^1.5.",
+            "variance pooled over its 5 × 5 same-class neighbourhood, std_error² = max(A/k, min(P/k, B)): P "
+            "weights the neighbours by their sample variances s_j² (an empirical-Bayes moderated variance, Smyth "
+            "2004), A by s_j²·min(1, (c_N s_i²/s_j²)²) (non-local-means similarity weights, Buades et al. 2005, "
+            "Rousselle et al. 2012; c_N = (N − 1)/χ²_0.16(N − 1)), B = (1.5·s̄/N)² the rule-of-three bound on "
+            "what the photosite's samples may have missed; dof = Kish-effective number of pooled estimates × "
+            "(R − 1) of the pool used; floor s/N^1.5.",
             "",
             f"Cases outside 0.03: {len(misses)} of {len(rows)}"
-            + (": " + "; ".join(f"{r[0]} {r[1]} {r[2]} spp {r[7][7:]}" for r in misses) if misses else "."),
+            + (": " + "; ".join(f"{r[0]} {r[1]} {r[2]} spp {r[8][7:]}" for r in misses) if misses else "."),
             "",
             *environment_lines(),
             "",

@@ -359,8 +359,40 @@ def test_std_error_is_calibrated_on_the_cornell_box(sampler, spp):
     cov2, prom2, cov4, prom4, zeros = _referenced_coverage(
         CORNELL_BOX, 24, 24, 1.33e-5, sampler, spp, range(4), 16384, everywhere=True
     )
-    # never understated; overstated by up to ~0.05 at 16–64 spp, the known conservative excess of pooling
-    # beside the light and along occlusion edges (benchmarks/CALIBRATION.md, docs/error-model.md#calibration)
-    assert prom2 - 0.05 <= cov2 <= prom2 + 0.07, (cov2, prom2)
+    # the bench (32 × 32, 1e-5 m pitch) measures +0.007 … +0.022 (benchmarks/CALIBRATION.md); three binomial
+    # standard deviations at these ≈ 2 300 photosite-runs, plus spatial correlation: 0.05
+    assert cov2 == pytest.approx(prom2, abs=0.05), (cov2, prom2)
     assert cov4 >= prom4 - 0.03, (cov4, prom4)
     assert zeros == 0
+
+
+def test_a_quiet_region_beside_a_noisy_one_is_not_given_the_noisy_ones_error():
+    """Similarity weights: Gaussian samples (64 per photosite, every one its own replicate) of std 1 on the left
+    half of a grid and 4 on the right.  Beside the boundary the plain s²-weighted pool gave the quiet photosites
+    ≈ 3.9× their true error (the noisy neighbours dominate Σ s_j² S_j / Σ s_j²); now ≈ 1.4× (each noisy neighbour
+    still adds about one quiet photosite's worth) (the rare-event bound 1.5·s̄/N = 0.09 is below the true 0.125), and ±2 / ±4 std_error cover what
+    Student's t with the reported dof promises."""
+    from service.engine.integrator import pooled_error
+
+    rows, columns, n = 24, 24, 64
+    sigma = np.where(np.arange(columns) < columns // 2, 1.0, 4.0)[None, :].repeat(rows, 0).ravel()
+    pool = grid_neighbour_sum(rows, columns)
+    ratios, c2, p2, c4, p4 = [], [], [], [], []
+    for seed in range(8):
+        x = np.random.default_rng(seed).normal(size=(rows * columns, n)) * sigma[:, None]
+        mean = x.mean(axis=1)
+        m2 = ((x - mean[:, None]) ** 2).sum(axis=1)
+        k = np.full(rows * columns, n, dtype=np.int64)
+        _, se, dof = pooled_error(mean, m2, None, k, 1, pool)
+        true = sigma / np.sqrt(n)
+        beside = (np.arange(rows * columns) % columns) == columns // 2 - 1  # quiet, next to the noisy half
+        ratios.append(se[beside] / true[beside])
+        c2.append(np.abs(mean) <= 2 * se)
+        c4.append(np.abs(mean) <= 4 * se)
+        p2.append(2 * stats.t.cdf(2.0, dof) - 1)
+        p4.append(2 * stats.t.cdf(4.0, dof) - 1)
+    assert 0.8 < float(np.median(np.concatenate(ratios))) < 1.6  # 1.39 measured (plain pool: 3.9)
+    cov2, prom2 = float(np.mean(np.concatenate(c2))), float(np.mean(np.concatenate(p2)))
+    cov4, prom4 = float(np.mean(np.concatenate(c4))), float(np.mean(np.concatenate(p4)))
+    assert cov2 == pytest.approx(prom2, abs=0.03), (cov2, prom2)
+    assert cov4 == pytest.approx(prom4, abs=0.03), (cov4, prom4)

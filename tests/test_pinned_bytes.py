@@ -10,7 +10,11 @@ instead of a radially warped lattice), so the cones' positions, and with them ev
 
 Re-pinned ccd_edge_dn and display_crt (issue 12, no false zeros): std_error only (JSON and EXR) — photosites whose
 samples varied bring at least their floor to the pooled variance, and a neighbourhood none of whose samples varied
-but whose means differ gets the rule-of-three bound; means and PNGs unchanged."""
+but whose means differ gets the rule-of-three bound; means and PNGs unchanged.
+
+Re-pinned ccd_zone_plate, ccd_edge_dn, retina and display_crt (similarity-weighted pooling): std_error and the plan's
+error_model text and degrees of freedom only (JSON and EXR) — neighbours whose sample variance exceeds the
+photosite's own upper bound count less; means and PNGs unchanged."""
 
 from __future__ import annotations
 
@@ -67,23 +71,23 @@ REQUESTS = {
 
 PINNED = {
     "ccd_zone_plate": {
-        "json": "f56d4776c7fbe857fbba50800172d96c18384050aebd2dbc986c5463d489750e",
-        "exr": "2d1d61dcc15ce9451d6bd333fe4b8857672f4cc6f8bf35fa752d3d6b3d846e84",
+        "json": "1b6593a5ba3e47cef19a2d444a93fd524f9409cf94cfadaac8b060f409e62ae4",
+        "exr": "026eea0bb22142947a511c7b7fc16a8ca595433d20f18f155bd59ca2262b0e18",
         "png": "0a0c90f9632cd9955def9a9608028d8850f282f16ab03db69d822dba1e8b5c2a",
     },
     "ccd_edge_dn": {
-        "json": "9512cf12eeb7b316cb96a4cc5703172ce261e78406208fd1c3ff08ec1365b62d",
-        "exr": "a170e1b60e82f4846abc601ae16ae819f94c7ab87b43228b339d146f5c7ecf8b",
+        "json": "2201d420752c1cd6a04820723aa364471cc0c7767b836d9ba2fb590eea05c230",
+        "exr": "ddfed7bbd4876bd8a9b9ea67b734431aa24a3f107437c86f2816405aa4c619d7",
         "png": "0c8edd72f1eca2ca66e7b8cf5c1f9ea5c84088fe6f05694404f3326183478cb0",
     },
     "retina": {
-        "json": "2fdf62609cf8cf5197433e60e15c44f269390a508a92d7a16d28beb92d504e2e",
-        "exr": "8313189e5079919496838b464be7e53c4bc5a1dde5b8d94680c1f43de889fd26",
+        "json": "291c9166bdd0d3d831e7db230ca3ec8d308af9e49b501f5be4d67aedae51824c",
+        "exr": "35414139694d3d9f23c120351d4a5fd841710e975ec03ac397c7bce68759e602",
         "png": "682b1f06498edafd184a4c524feb7ddef4bfac86fa9d445d1048afcaf0218187",
     },
     "display_crt": {
-        "json": "09d7084c9623ceb2f12e07d274a3331dbf79564ac8b30866a0e5ad5f29c5a6c9",
-        "exr": "c266ac6f6f6df6dc89f9c035bd28d9938705948431f10be3a8212a09b8d5726d",
+        "json": "bd007d3e11c86421ccc30db50a0ffea785a86c6891e71ae59daa7faeda15451c",
+        "exr": "f070b556695f9cdc7df6d1a2c6a456f8121b372468cd21eb2e588cdc074ef4b1",
         "png": "27b003cfc21b88e9e1811eb0557c083aacd53062a459560e821b13763ff19236",
     },
 }

@@ -127,8 +127,10 @@ def _error_model(sampler, n, r, plan_dims, pooled: bool = True):
         return f"{own} / sqrt({r}); |estimate − truth|/std_error follows Student's t with {r - 1} degrees of freedom"
     return (
         f"{own}, pooled over the photosite's neighbourhood (5 × 5 same-class photosites on a grid, 19 nearest "
-        "same-class sites in a mosaic) with each neighbour weighted by its sample variance (an empirical-Bayes "
-        "moderated variance, Smyth 2004), / sqrt(replicates); floor: sample std / n^1.5, so varying samples never "
+        "same-class sites in a mosaic) with each neighbour weighted by its sample variance, less where that exceeds "
+        "the photosite's own upper bound (non-local-means weights, Rousselle et al. 2012); at least the plain pool "
+        "up to the rule-of-three bound for what its samples may have missed, / sqrt(replicates); floor: sample std "
+        "/ n^1.5, so varying samples never "
         "give 0. |estimate − truth|/std_error follows Student's t with the degrees of freedom in "
         "error_degrees_of_freedom (per photosite: Kish-effective number of pooled estimates × (replicates − 1))"
     )

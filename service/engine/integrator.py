@@ -38,12 +38,14 @@ Owen, A. B. (2013). *Monte Carlo Theory, Methods and Examples*. https://artowen.
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import chdtri
 
 from service.engine.pooling import GridNeighbourSum, NeighbourSum
 from service.engine.protocols import Integrand, Photosites, Sampler, Scene
@@ -182,11 +184,14 @@ def integrate_function(
     with non-local means filtering", ACM TOG 31(6)), weighted by each neighbour's *sample* variance: a
     photosite whose samples all agree (a plateau) carries no information about the variance of the edge
     next to it, and the weight keeps plateaus from diluting it, while a photosite on an edge that all of
-    its samples missed still gets its neighbours' variance.  The degrees of freedom are those of the pooled
-    estimate (Satterthwaite 1946 / Kish effective count), reported per photosite in ``Estimate.dof``.
-    Measured calibration (benchmarks/CALIBRATION.md, tests/test_calibration.py): ±2·std_error covers
-    within a few per cent of the t promise on slanted edges, checkerboards and zone plates for every
-    randomised sampler at 16 and 64 spp.
+    its samples missed still gets its neighbours' variance.  Neighbours much noisier than the photosite's own
+    upper bound on its variance count less (non-local-means similarity weights, Buades, Coll & Morel 2005,
+    as Rousselle et al. 2012 filter variance), and a rule-of-three bound keeps what the photosite's samples
+    may have missed (:func:`pooled_error`).  The degrees of freedom are those of the pooled estimate
+    (Satterthwaite 1946 / Kish effective count), reported per photosite in ``Estimate.dof``.  Measured
+    calibration (benchmarks/CALIBRATION.md, tests/test_calibration.py): ±2 and ±4·std_error within 0.03 of
+    the t promise on slanted edges, checkerboards, zone plates, a CRT shadow mask, a defocused edge and the
+    Cornell box for every randomised sampler at 16, 64 and 256 spp (one case at 0.031).
     """
     acc = _accumulate(
         integrand, 0, count, sampler, samples_per_photosite, replicates, dims, seed, channels, tile_samples,
@@ -470,6 +475,28 @@ class _Moments:
         return pooled_error(mean, self.m2, self.ssw, self.k, self.m, neighbour_sum, out=self.shift)
 
 
+#: ±2 std_error = (3/N)·s̄ at most for a photosite whose own samples may have missed what varies around it
+RARE_EVENT_BOUND = 1.5
+#: the centre's bound on its own sample variance in the similarity weights: the one-sided 84 % upper
+#: confidence limit of σ² given s² from N normal samples, σ²/s² ≤ (N − 1)/χ²_{0.16}(N − 1)
+VARIANCE_BOUND_QUANTILE = 0.16
+
+
+@functools.lru_cache(maxsize=64)
+def _variance_bound_scalar(n: float) -> float:
+    # χ²_q(ν) = chdtri(ν, 1 − q), the inverse of the χ² survival function
+    return float((n - 1.0) / chdtri(n - 1.0, 1.0 - VARIANCE_BOUND_QUANTILE)) if n > 1 else 1.0
+
+
+def _variance_bound(ntot: float | np.ndarray) -> float | np.ndarray:
+    """(N − 1)/χ²_{0.16}(N − 1) for each photosite's sample count N (scalar or array)."""
+    if not np.ndim(ntot):
+        return _variance_bound_scalar(float(ntot))
+    n = np.asarray(ntot, dtype=np.float64)
+    u, inv = np.unique(n, return_inverse=True)
+    return np.array([_variance_bound_scalar(float(x)) for x in u])[inv].reshape(n.shape)
+
+
 def pooled_error(
     mean: np.ndarray,
     m2: np.ndarray,
@@ -485,17 +512,28 @@ def pooled_error(
     (unbiased from k_i independent replicates), and s_i² = (ssw_i + m·m2_i)/(N_i − 1) the variance of the
     N_i = k_i·m samples themselves.  Without ``neighbour_sum``, std_error² = S_i/k_i with k_i − 1 degrees of
     freedom (the classic replicate estimate).  With it, the replicate variances of the neighbourhood N(i)
-    are pooled, weighted by their sample variances:
+    are pooled in two ways.  The plain pool P weights each neighbour by its sample variance, the similarity
+    pool A also by how far that exceeds the centre's upper confidence bound c_N·s_i² on its own
+    (c_N = (N − 1)/χ²_{0.16}(N − 1), the one-sided 84 % bound of σ² given s² from N samples):
 
-        S̄_i = Σ_j s_j² S_j / Σ_j s_j²,   std_error_i² = max(S̄_i / k_i, s_i² / N_i³),
+        P_i = Σ_j s_j² S_j / Σ_j s_j²,   A_i = Σ_j w_ij S_j / Σ_j w_ij,   w_ij = s_j²·min(1, (c_N s_i²/s_j²)²)
 
-    with ν_i = (Σ_j s_j²)² / Σ_j s_j⁴/(k_j − 1) degrees of freedom (Kish's effective number of pooled
-    estimates times their k − 1, the Satterthwaite count for estimates of equal variance).  Where no sample
-    in N(i) varied, std_error_i² = S_i/k_i = 0.  Where none of photosite i's own samples varied but its
-    neighbours' did (an edge sliver its samples all missed, or a plateau beside an edge), std_error_i is
-    at most 3·s̄_i/N_i, s̄_i² = Σ_j s_j⁴/Σ_j s_j²: by the rule of three (Hanley & Lippman-Hand 1983, JAMA
-    249(13)) a region that N uniform samples all missed covers under 3/N of the photosite at 95 %, and
-    2·s̄ approximates the jump of a two-level edge.  The floor s_i/N_i^{3/2} — the error of a linear integrand of
+    (non-local-means weights: Buades, Coll & Morel 2005, CVPR; Rousselle, Knaus & Zwicker 2012, ACM TOG
+    31(6), doi:10.1145/2366145.2366214, weight Monte Carlo pixels and their variance estimates so).  A alone misses
+    what a photosite's samples may not have hit — a sliver or the tail of a blur whose neighbours vary more —
+    so the plain pool is kept up to the rule-of-three bound B_i = (1.5·s̄_i/N_i)², s̄_i² = Σ_j s_j⁴ / Σ_j s_j²
+    (Hanley & Lippman-Hand 1983, JAMA 249(13): N uniform samples all miss a fraction p of the photosite with
+    probability (1 − p)^N, so p < 3/N at 95 %; ±2 std_error = (3/N)·s̄, the neighbourhood's sample std as the
+    missed contrast):
+
+        std_error_i² = max(A_i / k_i, min(P_i / k_i, B_i)),   floored at s_i² / N_i³,
+
+    with the degrees of freedom of the pool that gave it, ν_i = (Σ_j w_ij)² / Σ_j w_ij²/(k_j − 1) (Kish's
+    effective number of pooled estimates times their k − 1, the Satterthwaite count for estimates of equal
+    variance).  A photosite none of whose own samples varied (s_i² = 0) gets min(P_i / k_i, B_i); where no sample in
+    N(i) varied, std_error_i² = S_i/k_i = 0 unless the neighbours' means differ (the rule of three on that
+    jump, see :func:`_error_block`).  The constants (84 %, the square, 1.5) were chosen on the calibration
+    set of ``benchmarks/bench_calibration.py``.  The floor s_i/N_i^{3/2} — the error of a linear integrand of
     the same sample spread under the best (N-strata, one-dimensional) stratification any sampler here reaches
     — keeps a photosite whose samples varied from ever reporting std_error 0.  Photosites with k_i < 2 get
     NaN (no error estimate).  See :func:`integrate_function` for why and the references.
@@ -570,7 +608,6 @@ def _error_block(
             has = wsum > 0
             np.divide(se, wsum, out=se, where=has)
             np.copyto(se, S, where=~has)
-            del S
             se /= kk
             np.multiply(s2, s2, out=t)
             q = neighbour_sum(t)  # Σ s⁴: the dof (uniform k) and the quiet cap
@@ -583,14 +620,37 @@ def _error_block(
             np.divide(dof, w2, out=dof, where=has)
             np.copyto(dof, np.broadcast_to(kk - 1.0, dof.shape), where=~has)
             del w2
-            # a photosite none of whose N samples varied: whatever differs there covers a fraction < 3/N of
-            # it (95 %, the rule of three), so its error is below ≈ (3/N)·2·s̄ (s̄: the neighbourhood's
-            # weighted sample std, 2s̄ ≈ the jump of a two-level edge); take that as ±2 std_error
-            quiet = has & (s2 == 0)
-            if np.any(quiet):
-                np.divide(q, wsum, out=q, where=has)  # s̄²
-                q *= 9.0 / (ntot * ntot)
-                np.minimum(se, q, out=se, where=quiet)
+            # ``se`` is now the plain pool P (every neighbour weighted by s²), ``dof`` its degrees of freedom.
+            # Rare-event bound B: N samples miss a feature covering a fraction p of the photosite with
+            # probability (1 − p)^N, so by the rule of three p < 3/N (95 %), and ±2 std_error = (3/N)·s̄, s̄ the
+            # neighbourhood's weighted sample std (s̄² = Σ s⁴ / Σ s²) as the feature's contrast.  A photosite
+            # keeps min(P, B) of the plain pool, and a quiet one (s² = 0) no more.
+            np.divide(q, wsum, out=q, where=has)  # s̄²
+            q *= RARE_EVENT_BOUND**2 / (ntot * ntot)
+            np.minimum(se, q, out=se, where=has)
+            del q
+            # similarity pool A (non-local-means weights): neighbours whose sample variance exceeds the centre's
+            # upper confidence bound on its own count less, w_ij = s_j²·min(1, (c_N·s_i²/s_j²)²); std_error² =
+            # max(A, min(P, B)), with A's degrees of freedom where A is the larger
+            sim = getattr(neighbour_sum, "similarity_sums", None)
+            if sim is not None:
+                cap = s2 * _variance_bound(ntot)
+                g = 1.0 if not np.ndim(kk) else 1.0 / np.maximum(kk - 1.0, 1.0)
+                aw, a, aw2 = sim(s2, S, cap, g)
+                del cap
+                ok = aw > 0
+                np.divide(a, aw, out=a, where=ok)
+                a[~ok] = 0.0
+                a /= kk
+                if not np.ndim(kk):
+                    aw2 /= max(kk - 1.0, 1.0)
+                use = a > se
+                np.copyto(se, a, where=use)
+                aw *= aw
+                np.divide(aw, aw2, out=aw, where=ok & use)
+                np.copyto(dof, aw, where=ok & use)
+                del a, aw, aw2, use, ok
+            del S
             # a neighbourhood none of whose samples varied, but whose photosites' means differ (an edge along
             # photosite boundaries that leaves every photosite only slivers no sample hit): each photosite saw
             # one level, so by the rule of three the other covers < 3/N of it (95 %) and its error is below
@@ -605,10 +665,10 @@ def _error_block(
                 j2 = sq - 2.0 * dm * sm + cnt * dm * dm  # Σ_j (mean_j − mean_i)²
                 j2 /= cnt
                 j2[j2 <= 1e-24 * (sq / cnt)] = 0.0  # rounding of the expansion, not a difference
-                j2 *= 2.25 / (ntot * ntot)
+                j2 *= RARE_EVENT_BOUND**2 / (ntot * ntot)
                 np.maximum(se, j2, out=se, where=~has)
                 del sq, sm, cnt, j2
-            del q, wsum, has, quiet
+            del wsum, has
             floor = t
             np.copyto(floor, s2)
         floor /= ntot * ntot * ntot

@@ -12,6 +12,11 @@ responses, so their variances are on different scales):
   same-class nearest neighbours, 19 in all (two hexagonal rings).
 
 Sums of non-negative values are formed by plain additions, so a neighbourhood of zeros sums to exactly 0.
+
+Both layouts also give *similarity-weighted* sums (``similarity_sums``), whose weight of neighbour j for
+photosite i depends on both (non-local-means weights, Buades, Coll & Morel 2005; for Monte Carlo variance
+estimates, Rousselle, Knaus & Zwicker 2012): w_ij = s_j² · min(1, (c_i / s_j²)²), with c_i the centre's
+upper bound on its own sample variance — a neighbour whose sample variance exceeds the bound counts less.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from typing import Any
 
+import numba
 import numpy as np
 from scipy.ndimage import correlate1d
 from scipy.sparse import csr_matrix
@@ -26,9 +32,67 @@ from scipy.spatial import cKDTree
 
 #: b = neighbour_sum(a): per-photosite sums over each neighbourhood, a and b of shape (count,) or (count, C)
 NeighbourSum = Callable[[np.ndarray], np.ndarray]
+#: (Σ_j w_ij, Σ_j w_ij·S_j, Σ_j w_ij²·g_j) over each neighbourhood, w_ij = s2_j·min(1, (cap_i/s2_j)²)
+SimilaritySums = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 GRID_RADIUS = 2  # 5 × 5
 POINT_NEIGHBOURS = 19  # the site and two hexagonal rings
+
+
+@numba.njit(cache=True)
+def _similarity_grid(
+    s2: np.ndarray,
+    inv: np.ndarray,
+    S: np.ndarray,
+    cap: np.ndarray,
+    g: np.ndarray,
+    pr: int,
+    pc: int,
+    radius: int,
+    wsum: np.ndarray,
+    ws: np.ndarray,
+    w2: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Similarity sums on a rows × columns block (zero beyond it); same-class neighbours (dy·pr, dx·pc) away.
+    w = s2_j·min(1, cap_i²/s2_j²) = min(s2_j, cap_i²·inv_j), inv_j = 1/s2_j (0 where s2_j = 0: w = 0).
+    Row by row, each neighbour offset a contiguous run of columns (vectorised by LLVM)."""
+    rows, cols = s2.shape
+    c2 = np.empty(cols)
+    a = np.empty(cols)
+    b = np.empty(cols)
+    d = np.empty(cols)
+    for y in range(rows):
+        for x in range(cols):
+            c2[x] = cap[y, x] * cap[y, x]
+            a[x] = 0.0
+            b[x] = 0.0
+            d[x] = 0.0
+        for dy in range(-radius, radius + 1):
+            yy = y + dy * pr
+            if yy < 0 or yy >= rows:
+                continue
+            for dx in range(-radius, radius + 1):
+                ox = dx * pc
+                x0 = max(0, -ox)
+                x1 = min(cols, cols - ox)
+                for x in range(x0, x1):
+                    v = s2[yy, x + ox]
+                    w = c2[x] * inv[yy, x + ox]
+                    w = w if w < v else v
+                    a[x] += w
+                    b[x] += w * S[yy, x + ox]
+                    d[x] += w * w * g[yy, x + ox]
+        for x in range(cols):
+            wsum[y, x] = a[x]
+            ws[y, x] = b[x]
+            w2[y, x] = d[x]
+
+
+def _inverse(s2: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        inv: np.ndarray = 1.0 / s2
+    inv[s2 == 0] = 0.0
+    return inv
 
 
 def _box_sum_2d(a: np.ndarray, radius: int) -> np.ndarray:
@@ -74,6 +138,31 @@ class GridNeighbourSum:
     def __call__(self, a: np.ndarray) -> np.ndarray:
         return self._sum_rows(a, 0)
 
+    def _similarity_rows(self, s2: np.ndarray, S: np.ndarray, cap: np.ndarray, g: np.ndarray | float) -> SimilaritySums:
+        """Similarity sums (module docstring) over the rows of the flat arrays, zero beyond them: every
+        same-class neighbour is the photosite (dy·rows_period, dx·cols_period) away on the full grid."""
+        nrows = s2.shape[0] // self.columns
+        img = (nrows, self.columns, -1)  # channels last, one 2-D pass each
+        s2c = np.ascontiguousarray(s2.reshape(img))
+        invc = _inverse(s2c)
+        Sc = np.ascontiguousarray(S.reshape(img))
+        capc = np.ascontiguousarray(cap.reshape(img))
+        garr = np.ascontiguousarray(np.broadcast_to(g, s2.shape).reshape(img), dtype=np.float64)
+        nc = s2c.shape[2]
+        out = np.empty((3, nc, nrows, self.columns))
+        for c in range(nc):
+            arrs = [np.ascontiguousarray(x[:, :, c]) for x in (s2c, invc, Sc, capc, garr)]
+            kernel: Any = _similarity_grid
+            kernel(*arrs, self.pr, self.pc, self.radius, out[0, c], out[1, c], out[2, c])
+        res = [np.moveaxis(o, 0, -1).reshape(s2.shape) for o in out]
+        return res[0], res[1], res[2]
+
+    def similarity_sums(
+        self, s2: np.ndarray, S: np.ndarray, cap: np.ndarray, g: np.ndarray | float = 1.0
+    ) -> SimilaritySums:
+        """(Σ_j w_ij, Σ_j w_ij·S_j, Σ_j w_ij²·g_j) over each neighbourhood, w_ij = s2_j·min(1, (cap_i/s2_j)²)."""
+        return self._similarity_rows(s2, S, cap, g)
+
     def blocks(self, count: int) -> Iterator[tuple[slice, slice, NeighbourSum]]:
         """(halo, inner, local sum): ``halo`` a flat slice of photosites, ``inner`` the slice of it whose
         sums are complete, ``local`` the neighbour sum of an array over the halo's photosites."""
@@ -86,10 +175,23 @@ class GridNeighbourSum:
             yield halo, inner, self._local(h0)
 
     def _local(self, row0: int) -> NeighbourSum:
-        def local(a: np.ndarray) -> np.ndarray:
-            return self._sum_rows(a, row0)
+        return _GridBlock(self, row0)
 
-        return local
+
+class _GridBlock:
+    """The neighbour sum (and similarity sums) of a row block of a grid that starts at grid row ``row0``."""
+
+    def __init__(self, grid: GridNeighbourSum, row0: int) -> None:
+        self.grid, self.row0 = grid, row0
+
+    def __call__(self, a: np.ndarray) -> np.ndarray:
+        return self.grid._sum_rows(a, self.row0)
+
+    def similarity_sums(
+        self, s2: np.ndarray, S: np.ndarray, cap: np.ndarray, g: np.ndarray | float = 1.0
+    ) -> SimilaritySums:
+        # full-grid offsets: the class phase of row0 needs no care
+        return self.grid._similarity_rows(s2, S, cap, g)
 
 
 def grid_neighbour_sum(
@@ -119,12 +221,36 @@ def point_neighbour_sum(
         cols_j.append(members[nb].ravel())
     r = np.concatenate(rows_i)
     cidx = np.concatenate(cols_j)
-    mat = csr_matrix((np.ones(r.size), (r, cidx)), shape=(n, n))
+    return PointNeighbourSum(r, cidx, n)
 
-    def neighbour_sum(a: np.ndarray) -> np.ndarray:
-        return np.asarray(mat @ np.asarray(a, dtype=np.float64))
 
-    return neighbour_sum
+class PointNeighbourSum:
+    """Neighbour sum over explicit (site, neighbour) pairs, by a sparse matrix; similarity sums by gathers."""
+
+    def __init__(self, sites: np.ndarray, neighbours: np.ndarray, count: int) -> None:
+        self.mat = csr_matrix((np.ones(sites.size), (sites, neighbours)), shape=(count, count))
+        self.sites, self.neighbours = sites, neighbours
+
+    def __call__(self, a: np.ndarray) -> np.ndarray:
+        return np.asarray(self.mat @ np.asarray(a, dtype=np.float64))
+
+    def similarity_sums(
+        self, s2: np.ndarray, S: np.ndarray, cap: np.ndarray, g: np.ndarray | float = 1.0
+    ) -> SimilaritySums:
+        """(Σ_j w_ij, Σ_j w_ij·S_j, Σ_j w_ij²·g_j), w_ij = s2_j·min(1, (cap_i/s2_j)²)."""
+        i, j = self.sites, self.neighbours
+        cap2 = cap * cap
+        w = np.fmin(cap2[i] * _inverse(s2)[j], s2[j])
+        gj = g[j] if isinstance(g, np.ndarray) else g
+        out = []
+        for vals in (w, w * S[j], w * w * gj):
+            if s2.ndim == 1:
+                out.append(np.bincount(i, weights=vals, minlength=s2.shape[0]))
+            else:
+                acc = np.zeros_like(s2)
+                np.add.at(acc, i, vals)
+                out.append(acc)
+        return out[0], out[1], out[2]
 
 
 def neighbour_sum_for(sites: Any) -> NeighbourSum | None:
