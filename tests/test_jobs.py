@@ -12,7 +12,7 @@ import os
 import sqlite3
 import time
 
-from jobs_support import CAPTURE, DISPLAY, SLOW_CAPTURE, capture, wait_for, without_timing
+from jobs_support import CAPTURE, DISPLAY, SLOW_CAPTURE, TERMINAL, capture, wait_for, without_timing
 
 from service.engine.limits import Limits
 
@@ -111,6 +111,33 @@ def test_every_kind_is_cost_checked_before_queueing(make_jobs_app, assert_proble
     r = client.post("/v1/jobs", json={"kind": "characterize", "request": small})
     assert r.status_code == 202, r.text
     assert wait_for(client, r.json()["id"])["state"] == "succeeded"
+
+
+def test_a_job_run_whole_on_a_worker_reports_its_progress(make_jobs_app):
+    """A display (one task on a worker) reports the progress of its integrations as it runs: fractions that
+    never go back, and the tiles its worker integrated, kept in the finished job's progress."""
+    client, _ = make_jobs_app(limits=Limits(tile_samples=4096))  # small tiles: many ranges, many reports
+    body = {
+        "image": {"values": [[0, 128, 30], [255, 64, 90]], "dtype": "uint8", "encoding": "srgb"},
+        "display": {"kind": "crt", "mask": "shadow_mask"},
+        "oversampling": 12,
+        "time_slices_s": [0.001],
+        "sampling": {"samples_per_pixel": 16, "seed": 2},
+    }
+    r = client.post("/v1/jobs", json={"kind": "display", "request": body})
+    assert r.status_code == 202, r.text
+    seen = []
+    while True:
+        view = client.get(f"/v1/jobs/{r.json()['id']}").json()
+        seen.append(view["progress"].get("fraction", 0.0))
+        if view["state"] in TERMINAL:
+            break
+        time.sleep(0.02)
+    assert view["state"] == "succeeded", view
+    assert seen == sorted(seen) and seen[-1] == 1.0
+    p = view["progress"]
+    assert p["integrations"] == 2 and p["integration"] == 2  # the frame average, then the time slice
+    assert p["tiles"] > 1 and p["tiles_done"] == p["tiles"] and p["samples_done"] > 0
 
 
 def test_failed_job_keeps_its_error_body(make_jobs_app):

@@ -31,7 +31,7 @@ from service.app.integration import integrator_override
 from service.app.jobs.errors import JobNotFound, ResultUnavailable, ServiceBusy
 from service.app.jobs.kinds import KINDS, canonical_hash, encode_result, kind_of, preflight, run_kind
 from service.app.jobs.store import TERMINAL, JobRecord, JobStore, ResultLost, ResultStore
-from service.app.jobs.tasks import error_body, pack_result, run_task
+from service.app.jobs.tasks import PROGRESS_TOPIC, error_body, pack_result, run_task
 from service.app.jobs.tiles import Cancelled, CancelToken, TiledIntegrator
 from service.app.settings import Settings
 from service.engine.errors import InputError, LimitError
@@ -142,6 +142,7 @@ class JobService:
                 self.settings.dask_scheduler, self.settings.dask_workers, self.settings.dask_worker_nice
             )
             self.workers = self._cluster.workers()
+            self._cluster.client.subscribe_topic(PROGRESS_TOPIC, self._on_progress)
             self._cluster.warm()
         except Exception as exc:  # noqa: BLE001  (reported by health and in failed jobs)
             log.exception("cannot start the Dask cluster")
@@ -509,12 +510,15 @@ class JobService:
 
     def _run_task(self, rec: JobRecord, live: _Live) -> dict:
         client = self._cluster.client
-        fut = client.submit(run_task, rec.kind, rec.request, self.limits.model_dump(), pure=False)
+        fut = client.submit(run_task, rec.kind, rec.request, self.limits.model_dump(), rec.id, pure=False)
         try:
             # polled, not fut.result(timeout=…): distributed's sync() can lose a result whose wait times out
             # just as it arrives (an UnboundLocalError under load)
             while not fut.done():
-                live.progress = {"fraction": 0.0, "elapsed_s": time.monotonic() - live.started, "eta_s": None}
+                elapsed = time.monotonic() - live.started
+                f = live.progress.get("fraction", 0.0)  # from the worker's progress events (_on_progress)
+                eta = elapsed * (1 - f) / f if f > 0 else None
+                live.progress = {**live.progress, "fraction": f, "elapsed_s": elapsed, "eta_s": eta}
                 live.token.check()
                 time.sleep(0.02)
             return fut.result()
@@ -523,6 +527,17 @@ class JobService:
             if c.reason != _SHUTDOWN:  # stopping: the cluster closes anyway
                 threading.Thread(target=self._cluster.restart_worker_running, args=(fut,), daemon=True).start()
             raise
+
+    def _on_progress(self, event) -> None:
+        """A worker's progress event (:class:`~service.app.jobs.tasks.ProgressReporter`): merged into the
+        running job's progress (runs on the Dask client's event loop: no I/O here)."""
+        _, msg = event
+        live = self._live.get(msg.get("job")) if isinstance(msg, dict) else None
+        if live is None:
+            return
+        update = {k: msg[k] for k in ("tiles_done", "tiles", "samples_done", "integration", "integrations") if k in msg}
+        fraction = max(live.progress.get("fraction", 0.0), float(msg["fraction"]))  # never backwards
+        live.progress = {**live.progress, **update, "fraction": fraction}
 
     # ------------------------------------------------------------------ reading
     def _progress(self, rec: JobRecord) -> dict:

@@ -13,14 +13,23 @@ import time
 
 from distributed import get_worker
 
+from service.app.integration import integrator_override
 from service.app.jobs.kinds import run_kind, summary_of
-from service.app.jobs.tiles import RangeWork, TileRange, pack_moments
+from service.app.jobs.tiles import RangeWork, TiledIntegrator, TileRange, local_map, pack_moments
 from service.app.settings import get_settings
 from service.engine import kernels
 from service.engine.errors import InputError
 from service.engine.limits import Limits
 
-__all__ = ["error_body", "pack_result", "range_task", "run_task", "warm_worker"]
+__all__ = [
+    "PROGRESS_TOPIC",
+    "ProgressReporter",
+    "error_body",
+    "pack_result",
+    "range_task",
+    "run_task",
+    "warm_worker",
+]
 
 
 def error_body(exc: InputError) -> dict:
@@ -39,12 +48,63 @@ def pack_result(kind: str, result) -> dict:
     }
 
 
-def run_task(kind: str, request: dict, limits: dict) -> dict:
-    """Run one job on this worker (the same function as the synchronous endpoint); see :func:`pack_result`."""
+#: the topic a worker's job progress is published on (:class:`ProgressReporter`; the job service subscribes)
+PROGRESS_TOPIC = "sensorium-job-progress"
+
+
+class ProgressReporter:
+    """``progress(tiles_done, tiles, samples_done)`` of the integrations a job runs on a worker, published to
+    the job service as Dask worker events (at most every ``interval_s``), with the job's fraction over its
+    ``integrations`` (a display integrates its frame average and each time slice: one integration each)."""
+
+    def __init__(self, job_id: str, integrations: int = 1, interval_s: float = 0.25) -> None:
+        self.job_id, self.integrations, self.interval_s = job_id, max(1, integrations), interval_s
+        self.stage = -1  # integrations begun, less one
+        self.sent = 0.0
+
+    def __call__(self, done: int, tiles: int, samples: int) -> None:
+        if done == 0:
+            self.stage += 1
+        now = time.monotonic()
+        if now - self.sent < self.interval_s and done < tiles:
+            return
+        self.sent = now
+        total = max(self.integrations, self.stage + 1)
+        fraction = min(1.0, (self.stage + (done / tiles if tiles else 1.0)) / total)
+        msg = {"job": self.job_id, "fraction": fraction, "tiles_done": done, "tiles": tiles, "samples_done": samples}
+        msg["integration"] = self.stage + 1
+        msg["integrations"] = total
+        try:
+            get_worker().log_event(PROGRESS_TOPIC, msg)
+        except ValueError:  # not on a worker
+            pass
+
+
+def _integrations(kind: str, request: dict) -> int:
+    if kind == "display":
+        return 1 + len(request.get("time_slices_s") or [])
+    return 1
+
+
+def run_task(kind: str, request: dict, limits: dict, job_id: str | None = None) -> dict:
+    """Run one job on this worker (the same function as the synchronous endpoint); see :func:`pack_result`.
+    With ``job_id`` its integrations run tile range by tile range (the same bytes) and report their progress
+    (:class:`ProgressReporter`)."""
     get_settings()  # configures the 3-D scene layer of this worker process (once)
     t0 = time.perf_counter()
+    threads = _threads(limits.get("workers", 1))
     try:
-        result = run_kind(kind, request, Limits(**{**limits, "workers": _threads(limits.get("workers", 1))}))
+        lim = Limits(**{**limits, "workers": threads})
+        if job_id is None:
+            result = run_kind(kind, request, lim)
+        else:
+            tiled = TiledIntegrator(
+                local_map(workers=threads),
+                tiles_per_range=lambda tiles: max(1, tiles // 64),
+                progress=ProgressReporter(job_id, _integrations(kind, request)),
+            )
+            with integrator_override(tiled):
+                result = run_kind(kind, request, lim)
     except InputError as exc:  # returned as data: its (field, message) constructor does not unpickle
         return {"error": error_body(exc)}
     out = pack_result(kind, result)
