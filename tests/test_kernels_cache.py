@@ -29,13 +29,15 @@ def _index_key(dispatcher) -> tuple:
 
 def test_the_kernels_cache_key_holds_a_hash_of_both_sources():
     assert kernels.SOURCE_VERSION == kernels.source_version(kernels.__file__, kernels_rng.__file__)
-    cells = [c.cell_contents for c in kernels._kernel.py_func.__closure__]
-    assert kernels.SOURCE_VERSION in cells
-    # another hash (kernels_rng.py edited) gives another index key for the same signature: a cache miss
-    other = kernels._make_kernel(kernels.SOURCE_VERSION ^ 1)
-    same = kernels._make_kernel(kernels.SOURCE_VERSION)
-    assert _index_key(other) != _index_key(kernels._kernel)
-    assert _index_key(same) == _index_key(kernels._kernel)
+    for general, kernel in ((True, kernels._kernel), (False, kernels._area_kernel)):
+        cells = [c.cell_contents for c in kernel.py_func.__closure__]
+        assert kernels.SOURCE_VERSION in cells
+        # another hash (kernels_rng.py edited) gives another index key for the same signature: a cache miss
+        other = kernels._make_kernel(kernels.SOURCE_VERSION ^ 1, general)
+        same = kernels._make_kernel(kernels.SOURCE_VERSION, general)
+        assert _index_key(other) != _index_key(kernel)
+        assert _index_key(same) == _index_key(kernel)
+    assert _index_key(kernels._kernel) != _index_key(kernels._area_kernel)
 
 
 HELPER = """

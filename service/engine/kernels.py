@@ -351,8 +351,10 @@ def _argsort_any(keys: np.ndarray, n: int, out: np.ndarray) -> None:  # pragma: 
             out[i] = p[i]
 
 
-def _make_kernel(version: int) -> Any:
-    """The kernel; ``version`` (:data:`SOURCE_VERSION`) sits in its closure, so numba's cache key holds it."""
+def _make_kernel(version: int, general: bool) -> Any:
+    """The kernel; ``version`` (:data:`SOURCE_VERSION`) sits in its closure, so numba's cache key holds it.
+    ``general`` False compiles the area-only kernel (two dimensions, contact, no time, wavelength, motion,
+    flicker or row factor: the branches for them folded away at compile time)."""
 
     @numba.njit(cache=True, parallel=True)
     def kernel(  # pragma: no cover - compiled
@@ -397,6 +399,14 @@ def _make_kernel(version: int) -> Any:
         flick = ip[17]
         use_rowfac = ip[18]
         use_spd = ip[19]
+        if not general:  # compile-time constants of the area-only kernel
+            D = 2
+            optics = 0
+            tcol = -1
+            lcol = -1
+            motion = 0
+            flick = 0
+            use_rowfac = 0
         pitch_x = fp[0]
         pitch_y = fp[1]
         width = fp[2]
@@ -671,7 +681,21 @@ def _make_kernel(version: int) -> Any:
     return kernel
 
 
-_kernel = _make_kernel(SOURCE_VERSION)
+_kernel = _make_kernel(SOURCE_VERSION, True)
+_area_kernel = _make_kernel(SOURCE_VERSION, False)
+
+
+def _area_only(ip: np.ndarray) -> bool:
+    """True where the area-only kernel computes the same (two dimensions, contact, nothing else sampled)."""
+    return bool(
+        ip[_I_D] == 2
+        and ip[_I_OPTICS] == _CONTACT
+        and ip[_I_TCOL] < 0
+        and ip[_I_LCOL] < 0
+        and ip[_I_MOTION] == 0
+        and ip[_I_FLICK] == 0
+        and ip[_I_ROWFAC] == 0
+    )
 
 
 def _states(seed: int, stream: int, first_block: int, nblocks: int) -> np.ndarray:
@@ -1046,7 +1070,7 @@ _NO_LOCK = contextlib.nullcontext()
 
 
 def _run(*args: Any) -> None:
-    _kernel(*args)
+    (_area_kernel if _area_only(args[0]) else _kernel)(*args)
 
 
 def warm_up() -> float:
@@ -1062,6 +1086,7 @@ def warm_up() -> float:
         with _RUN_LOCK:
             setup = _setup(ZonePlate(1e9), sites, Contact(), None, [_UNIT], plan, JitteredSampler(), 4, 2, 1, 0, None)
             assert not isinstance(setup, str)
+            _area_kernel(*setup, *(np.empty(4) for _ in range(4)))
             _kernel(*setup, *(np.empty(4) for _ in range(4)))
         _WARM["threadsafe"] = 1.0 if numba.threading_layer() in ("tbb", "omp") else 0.0
         _WARM["seconds"] = time.perf_counter() - t0
