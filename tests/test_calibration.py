@@ -396,3 +396,43 @@ def test_a_quiet_region_beside_a_noisy_one_is_not_given_the_noisy_ones_error():
     cov4, prom4 = float(np.mean(np.concatenate(c4))), float(np.mean(np.concatenate(p4)))
     assert cov2 == pytest.approx(prom2, abs=0.03), (cov2, prom2)
     assert cov4 == pytest.approx(prom4, abs=0.03), (cov4, prom4)
+
+
+@pytest.mark.parametrize("period", [(1, 1), (2, 2)])
+def test_similarity_sums_match_a_direct_sum_over_same_class_neighbours(period):
+    """The compiled grid pass (row blocks with halo, borders, Bayer class phases) against a direct double loop
+    over every photosite's same-class 5 × 5 neighbours, w_ij = s2_j·min(1, (cap_i/s2_j)²), and the point-set
+    pass on the same neighbourhoods; zeros (quiet photosites) included."""
+    from service.engine.pooling import GridNeighbourSum, PointNeighbourSum
+
+    rows, columns = 13, 11
+    rng = np.random.default_rng(4)
+    s2 = rng.random(rows * columns) * (rng.random(rows * columns) > 0.2)
+    S = rng.random(rows * columns)
+    cap = 1.5 * s2
+    g = 1.0 / rng.integers(1, 5, rows * columns)
+    pr, pc = period
+    want = np.zeros((3, rows * columns))
+    pairs_i, pairs_j = [], []
+    for y in range(rows):
+        for x in range(columns):
+            i = y * columns + x
+            for dy in range(-2, 3):
+                for dx in range(-2, 3):
+                    yy, xx = y + dy * pr, x + dx * pc
+                    if 0 <= yy < rows and 0 <= xx < columns:
+                        j = yy * columns + xx
+                        pairs_i.append(i)
+                        pairs_j.append(j)
+                        w = s2[j] * min(1.0, (cap[i] / s2[j]) ** 2) if s2[j] > 0 else 0.0
+                        want[:, i] += (w, w * S[j], w * w * g[j])
+    grid = GridNeighbourSum(rows, columns, period, block_rows=3)  # several row blocks with their halo
+    got = np.zeros_like(want)
+    for halo, inner, local in grid.blocks(rows * columns):
+        sums = local.similarity_sums(s2[halo], S[halo], cap[halo], g[halo])
+        dst = slice(halo.start + inner.start, halo.start + inner.stop)
+        for t in range(3):
+            got[t, dst] = sums[t][inner]
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+    points = PointNeighbourSum(np.array(pairs_i), np.array(pairs_j), rows * columns)
+    np.testing.assert_allclose(np.array(points.similarity_sums(s2, S, cap, g)), want, rtol=1e-12, atol=0)
