@@ -7,10 +7,11 @@ interleaved (medians of ``--repeats`` ≥ 5):
 * kernel — :func:`service.engine.kernels.area_moments_plan` alone (the compiled moments: sampling, scene,
   accumulation), on the capture's own plan;
 * error model — :func:`service.engine.integrator.pooled_error` on those moments (5 × 5 pooled variance);
-* sin floor — a numba loop of the same number of ``math.sin`` calls (glibc's, which numpy's float64 sin
-  matches bit for bit and which the kernel must call to keep the bytes), the same threads;
+* bare — ``bench_perf_kernels.bare_kernel``: a numba ``prange`` loop drawing its own uniform points
+  (SplitMix64), evaluating sin(k r²) with glibc's ``math.sin`` (which numpy's float64 sin matches bit for bit
+  and which the kernel must call to keep the bytes) and averaging per photosite: the arithmetic floor;
 
-and the kernel's cost per sample beyond the sine.  With ``--optics`` it adds the thin-lens, moving-scene and
+and the kernel's cost per sample beyond that floor.  With ``--optics`` it adds the thin-lens, moving-scene and
 planner-off cases (the other dimensions the kernel samples), kernel against the numpy path.
 
 Usage: python benchmarks/bench_perf_kernels_profile.py [--side 512] [--spp 16] [--repeats 5] [--optics]
@@ -19,7 +20,6 @@ Usage: python benchmarks/bench_perf_kernels_profile.py [--side 512] [--spp 16] [
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import time
 
@@ -27,6 +27,7 @@ import _common  # noqa: F401  (puts the repository root on sys.path)
 import numba
 import numpy as np
 from _common import LoadMonitor, environment_lines, load_line, md_table
+from bench_perf_kernels import bare_kernel
 
 from service import capture
 from service.app.build import build_ccd, build_optics, build_scene
@@ -53,17 +54,6 @@ def request(side: int, spp: int, sampler: str, **extra) -> dict:
         "output_quantity": "filtered_radiance",
         **extra,
     }
-
-
-@numba.njit(parallel=True, cache=True)
-def sin_floor(count: int, per: int, k: float, out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """count × per calls of math.sin on distinct arguments, summed per photosite (the sine's cost alone)."""
-    for i in numba.prange(count):
-        acc = 0.0
-        for j in range(per):
-            x = (i * per + j) * 1e-9
-            acc += math.sin(k * x * x)
-        out[i] = acc
 
 
 def median_times(fns: dict, repeats: int) -> dict[str, float]:
@@ -95,7 +85,7 @@ def main() -> None:
     limits = Limits(max_samples=max(2**27, n))
     ref_limits = Limits(max_samples=max(2**27, n), compiled_kernels=False)
     out = np.empty(side * side)
-    sin_floor(4, 4, K, np.empty(4))
+    bare_kernel(4, 4, PITCH, K, np.empty(16))
     from service.app.requests import CaptureRequest  # noqa: PLC0415  (spec → engine objects, as capture does)
 
     rows = []
@@ -125,12 +115,12 @@ def main() -> None:
                     s, sites, optics, responses, p, sm, spp, r, 1, shutter=shutter
                 ),
                 "error model": error_model,
-                "sin floor": lambda: sin_floor(side * side, spp, K, out),
+                "bare": lambda: bare_kernel(side, spp, PITCH, K, out),
             },
             reps,
         )
         rest = med["capture"] - med["kernel"] - med["error model"]
-        beyond = (med["kernel"] - med["sin floor"]) / n * 2e9  # ns per sample per core (2 threads)
+        beyond = (med["kernel"] - med["bare"]) / n * 2e9  # ns per sample per core (2 threads)
         rows.append(
             [
                 name,
@@ -139,7 +129,8 @@ def main() -> None:
                 med["kernel"] / med["capture"],
                 med["error model"] / med["capture"],
                 rest / med["capture"],
-                n / med["sin floor"] / 1e6,
+                n / med["bare"] / 1e6,
+                med["capture"] / med["bare"],
                 beyond,
             ]
         )
@@ -153,8 +144,9 @@ def main() -> None:
                 "kernel share",
                 "error model share",
                 "rest share",
-                "sin() alone M/s",
-                "kernel ns/sample/core beyond sin",
+                "bare numba M/s",
+                "capture ÷ bare",
+                "kernel ns/sample/core beyond bare",
             ],
             rows,
         )

@@ -8,7 +8,7 @@ RMSE is over all photosites, in units of the amplitude.
 
 * naive — numpy, one thread: N uniform points per photosite (``Generator.random``), ``np.sin``, the mean;
   its RMSE is σ/√N exactly (independent samples), so its time to RMSE 1e-3 is the measured time at N₀ times
-  (RMSE(N₀)/1e-3)², N₀ = 64 (the extrapolation the ratio relies on: it is checked at 4 N₀ in the same run).
+  (RMSE(N₀)/1e-3)², N₀ = 256 (the extrapolation the ratio relies on: it is checked at N₀/4 in the same run).
 * service — ``service.capture`` (method monte_carlo, the compiled kernel, its pooled error model): for each
   sampler the smallest samples per photosite of 16·2^j reaching RMSE ≤ 1e-3 (seed 1), timed there; and the
   spp where RMSE = 1e-3 interpolated log-log between the last two ladder points, its time scaled from the
@@ -42,7 +42,7 @@ SIDE = 128
 PITCH = 5e-6
 K = 2e9
 TARGET = 1e-3
-N0 = 64
+N0 = 256
 
 
 def truth() -> np.ndarray:
@@ -55,14 +55,15 @@ def truth() -> np.ndarray:
 
 
 def naive(n: int, seed: int = 0) -> np.ndarray:
-    """Uniform random supersampling in numpy: n points per photosite, chunks of 2²² samples."""
+    """Uniform random supersampling in numpy: n points per photosite, in chunks of about 2¹⁶ samples (they
+    stay in cache; fresh multi-megabyte temporaries would spend the time in page faults)."""
     rng = np.random.default_rng(seed)
     i = np.arange(SIDE * SIDE)
     r, c = np.divmod(i, SIDE)
     half = 0.5 * (SIDE - 1)
     xc, yc = (c - half) * PITCH, (half - r) * PITCH
     out = np.empty(SIDE * SIDE)
-    rows = max(1, (1 << 22) // n)
+    rows = max(1, (1 << 16) // n)
     for a in range(0, SIDE * SIDE, rows):
         b = min(SIDE * SIDE, a + rows)
         x = xc[a:b, None] + (rng.random((b - a, n)) - 0.5) * PITCH
@@ -105,10 +106,10 @@ def main() -> None:
     ref = truth()
     limits = Limits(max_samples=1 << 31, max_samples_per_pixel=1 << 16)
 
-    # naive: RMSE at N0 and 4·N0 (checks the 1/√N law the extrapolation uses)
+    # naive: RMSE at N0 and N0/4 (checks the 1/√N law the extrapolation uses)
     r0 = statistics.median(rmse(naive(N0, s), ref) for s in range(3))
-    r4 = statistics.median(rmse(naive(4 * N0, s), ref) for s in range(3))
-    print(f"\nnaive RMSE: {r0:.4g} at {N0} spp, {r4:.4g} at {4 * N0} spp (ratio {r0 / r4:.3f}; 1/√N predicts 2)")
+    r4 = statistics.median(rmse(naive(N0 // 4, s), ref) for s in range(3))
+    print(f"\nnaive RMSE: {r4:.4g} at {N0 // 4} spp, {r0:.4g} at {N0} spp (ratio {r4 / r0:.3f}; 1/√N predicts 2)")
     scale = (r0 / TARGET) ** 2  # time multiplier from N0 to the target
 
     # each sampler's spp to reach the target (seed 1)
