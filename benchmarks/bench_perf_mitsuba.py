@@ -5,7 +5,9 @@ emitting 8 × 8 checkerboard texture, max_depth 2: the cheapest paths, so what s
 and the textured Cornell box (its floor and back wall under a 512² bitmap texture) — one run interleaves, ``--repeats`` times (≥ 5):
 
 * ``drjit``: ``service.capture`` as shipped (rays, hero wavelengths, Mitsuba's paths and the replicate moments in
-  Dr.Jit, then the pooled error model), warm (scene loaded, kernels cached);
+  Dr.Jit, then the pooled error model), warm (scene loaded, kernels cached, the traced body frozen:
+  ``drjit.freeze`` replays its recorded kernels);
+* ``traced`` (with ``--unfrozen``): the same with ``drjit_freeze`` off (the body traced again per capture);
 * ``mi.render``: the same scene through a ``perspective`` sensor of the same pose and 40° field, ``box`` filter,
   ``independent`` sampler and a ``specfilm`` of the sensor's Q·λ/∫Q·λ, at the same spp and resolution;
 * ``numpy`` (with ``--numpy``): the numpy reference path (``compiled_kernels`` false: rays in numpy, a copy to
@@ -15,7 +17,7 @@ It prints the medians and the median of the per-repeat ratios (so background loa
 and checks the images agree: Σ ours / Σ (mi.render × pixel-mean cos⁴θ) − 1 (ours includes the pinhole's fall-off),
 beside its Monte Carlo standard error from ours.
 
-Usage: python benchmarks/bench_perf_mitsuba.py [--n 128] [--spp 64] [--repeats 5] [--numpy] [--profile]
+Usage: python benchmarks/bench_perf_mitsuba.py [--n 128] [--spp 64] [--repeats 5] [--numpy] [--unfrozen] [--profile]
 (about 1.5 minutes quiet for the defaults with --numpy; --profile prints Dr.Jit's per-kernel times of one capture
 of each scene against one mi.render.)
 """
@@ -37,6 +39,7 @@ from service.engine.limits import Limits
 from service.scenes3d import assets
 from service.scenes3d.builtin_scenes import BUILTINS
 from service.scenes3d.checking import check_description
+from service.scenes3d.config import overridden
 from service.scenes3d.loading import to_mitsuba
 from service.scenes3d.renderer import MI_LOCK, active_mitsuba, batch_rays, renderer
 
@@ -158,6 +161,7 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--numpy", action="store_true", help="also time the numpy reference path (the 'before')")
+    ap.add_argument("--unfrozen", action="store_true", help="also time the Dr.Jit path without drjit.freeze")
     ap.add_argument("--profile", action="store_true", help="Dr.Jit per-kernel times of one run of each")
     ap.add_argument("--scenes", default=",".join(SCENES))
     args = ap.parse_args()
@@ -174,10 +178,14 @@ def main() -> None:
         render(mi, ref_scene, spp, 0)
         if args.numpy:
             capture(req, Limits(compiled_kernels=False))
+        if args.unfrozen:
+            with overridden(drjit_freeze=False):
+                capture(req)
         if args.profile:
             profile(f"{name} drjit", lambda: capture(req))
             profile(f"{name} mi.render", lambda: render(mi, ref_scene, spp, 1))
         t_ours, t_mi, t_np, ratios, ratios_np, bias, bias_se = [], [], [], [], [], [], []
+        t_tr, ratios_tr = [], []
         c4 = cos4(n)
         for i in range(args.repeats):
             a, res = timed(lambda: capture(req))
@@ -192,7 +200,16 @@ def main() -> None:
                 c, _ = timed(lambda: capture(req, Limits(compiled_kernels=False)))
                 t_np.append(c)
                 ratios_np.append(c / b)
-            print(f"  {name} repeat {i}: drjit {a:.3f} s, mi.render {b:.3f} s" + (f", numpy {c:.3f} s" if t_np else ""))
+            if args.unfrozen:
+                with overridden(drjit_freeze=False):
+                    e, _ = timed(lambda: capture(req))
+                t_tr.append(e)
+                ratios_tr.append(e / b)
+            print(
+                f"  {name} repeat {i}: drjit {a:.3f} s, mi.render {b:.3f} s"
+                + (f", numpy {c:.3f} s" if t_np else "")
+                + (f", traced {e:.3f} s" if t_tr else "")
+            )
         med = statistics.median
         rows.append(
             [
@@ -200,6 +217,7 @@ def main() -> None:
                 med(t_ours),
                 med(t_mi),
                 med(ratios),
+                med(ratios_tr) if ratios_tr else None,
                 med(t_np) if t_np else None,
                 med(ratios_np) if ratios_np else None,
                 f"{statistics.mean(bias):+.2%} ± {statistics.mean(bias_se) / math.sqrt(args.repeats):.2%}",
@@ -218,6 +236,7 @@ def main() -> None:
                 "drjit s",
                 "mi.render s",
                 "drjit ÷ mi.render",
+                "traced (unfrozen) ÷ mi.render",
                 "numpy-path s",
                 "numpy-path ÷ mi.render",
                 "Σ ours / Σ mi − 1 (± s.e.)",

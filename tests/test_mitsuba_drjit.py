@@ -126,15 +126,13 @@ def test_kensler_permutation_is_a_permutation(m):
     """The padded dimensions' strata: every key gives a permutation of 0..m−1 (m = 1, powers of two and not)."""
     import drjit as dr
 
-    from service.scenes3d.drjit_rays import _Kernel
+    from service.scenes3d.drjit_rays import _stratum
 
     with MI_LOCK:
         mi = active_mitsuba()
-        k = _Kernel.__new__(_Kernel)
-        k.mi, k.dr, k.m_o = mi, dr, dr.opaque(mi.UInt32, m)
         for key in (0, 1, 0xDEADBEEF, 0x12345678):
             j = dr.arange(mi.UInt32, m)
-            p = np.array(k._stratum(j, mi.UInt32(key) + 0 * j))
+            p = np.array(_stratum(dr, mi.UInt32, j, mi.UInt32(key) + 0 * j, dr.opaque(mi.UInt32, m)))
             assert sorted(p.tolist()) == list(range(m)), (m, key)
 
 
@@ -146,21 +144,20 @@ def test_inverse_cdf_matches_the_reference_sampler():
     from sensor_models.spec import CCDSensor
     from service.app.build import build_ccd
     from service.engine.imaging import WavelengthSampler
-    from service.scenes3d.drjit_rays import _cdf_tables, _Kernel
+    from service.scenes3d.drjit_rays import _cdf_tables, _inverse_cdf
 
     qs = build_ccd(CCDSensor.model_validate({"preset": "imx363"})).quantum_efficiency_curves()
     u = np.concatenate([[0.0, 1e-7, 0.5, 1 - 2**-24], np.random.default_rng(1).random(20000)]).astype(np.float32)
     ref = WavelengthSampler(qs)
     with MI_LOCK:
         mi = active_mitsuba()
-        k = _Kernel.__new__(_Kernel)
-        k.mi, k.dr = mi, dr
-        cdf, lam, guide, k.nodes = _cdf_tables(qs)
-        k.cdf, k.lam, k.guide = mi.Float(cdf), mi.Float(lam), mi.UInt32(guide)
-        k.K_o = dr.opaque(mi.UInt32, k.nodes)
+        cdf, lam, guide, nodes = _cdf_tables(qs)
+        inp = {"cdf": mi.Float(cdf), "lam": mi.Float(lam), "guide": mi.UInt32(guide)}
+        inp["K"] = dr.opaque(mi.UInt32, nodes)
         for c in range(len(qs)):
             want = ref.sample(u.astype(np.float64), np.full(u.shape, c))
-            got = np.array(k._inverse_cdf(mi.UInt32(c) + 0 * mi.UInt32(np.arange(u.size)), mi.Float(u)))
+            cls = mi.UInt32(c) + 0 * mi.UInt32(np.arange(u.size))
+            got = np.array(_inverse_cdf(dr, mi.Float, mi.UInt32, inp, cls, mi.Float(u)))
             # float32 (Mitsuba's wavelengths): near u = 1 the CDF steps by ~1e-7, a few ULPs of float32
             assert np.max(np.abs(got - want)) < 0.1, np.max(np.abs(got - want))
             assert np.median(np.abs(got - want)) < 1e-3
@@ -211,3 +208,34 @@ def test_wavelength_tables_cached_by_the_sensitivities():
     for got, want in zip(b, _cdf_tables(rgb)):
         np.testing.assert_array_equal(got, want)
     assert a[0].size != b[0].size
+
+
+def test_frozen_body_gives_the_bits_of_the_traced_one_and_bakes_no_request_number():
+    """drjit.freeze's replay equals tracing the body again, bit for bit, for requests that differ only in numbers
+    (seed, camera, pitch, f-number) after the first recorded the layout — so none of those numbers is baked into
+    the recording — and for a thin lens and the random sampler; once every scene is loaded, repeats record
+    nothing."""
+    from service.scenes3d import drjit_rays
+    from service.scenes3d.config import overridden
+
+    cam = {"origin": [0.2, 0.1, 3.6], "target": [0, 0, 0], "up": [0, 1, 0]}
+    reqs = [body("cornell_box", 8, 16, seed=1), body("cornell_box", 8, 16, seed=2)]
+    reqs[1]["camera"] = cam
+    reqs[1]["sensor"]["pitch_m"] = 3e-6
+    reqs[1]["optics"]["f_number"] = 4
+    thin = {"kind": "thin_lens", "focal_length_m": 0.011, "f_number": 2.8, "focus_distance_m": 3.0}
+    reqs += [body("textured_plane", 6, 8, sampler="random", optics=thin, seed=s) for s in (4, 5)]
+    frozen = [capture(r) for r in reqs]
+    capture(reqs[0])  # a scene loaded since a recording changes Dr.Jit's registry: recorded once more
+    recorded = drjit_rays._FROZEN.n_recordings
+    again = [capture(r) for r in reqs]
+    assert drjit_rays._FROZEN.n_recordings == recorded
+    with overridden(drjit_freeze=False):
+        traced = [capture(r) for r in reqs]
+    for a, b, c in zip(frozen, again, traced, strict=True):
+        assert a.plan["renderer"]["ray_path"] == "drjit"
+        for field in ("mean", "std_error"):
+            assert np.asarray(getattr(a, field)).tobytes() == np.asarray(getattr(c, field)).tobytes()
+            assert np.asarray(getattr(b, field)).tobytes() == np.asarray(getattr(c, field)).tobytes()
+    assert not np.array_equal(frozen[0].mean, frozen[1].mean)
+    assert not np.array_equal(frozen[2].mean, frozen[3].mean)

@@ -65,6 +65,9 @@ class Settings(BaseSettings, Limits):
     mitsuba_drjit_batch: int = Field(
         1 << 20, ge=1024, description="Most rays per traced kernel of the Dr.Jit ray path (whole photosites)."
     )
+    mitsuba_drjit_freeze: bool = Field(
+        True, description="Replay the Dr.Jit ray path's recorded kernels (drjit.freeze) for a repeated layout."
+    )
     mitsuba_scalar_max_rays: int = Field(
         1 << 20, ge=1, description="Most rays one request may trace with the scalar_spectral fallback."
     )
@@ -121,6 +124,7 @@ class Settings(BaseSettings, Limits):
             llvm_path=self.drjit_libllvm_path or None,
             batch_rays=self.mitsuba_batch,
             drjit_batch_rays=self.mitsuba_drjit_batch,
+            drjit_freeze=self.mitsuba_drjit_freeze,
             scalar_max_rays=self.mitsuba_scalar_max_rays,
             cache_scenes=self.mitsuba_cache,
         )

@@ -58,6 +58,10 @@ class Scene3DConfig:
     drjit_batch_rays : int
         Most lanes of one traced kernel of the Dr.Jit ray path (:mod:`service.scenes3d.drjit_rays`): whole
         photosites per batch, about 40 bytes per lane; at least 1024.
+    drjit_freeze : bool
+        Replay the Dr.Jit ray path's recorded kernels (:func:`drjit.freeze`) when a capture has the layout of
+        an earlier one (same scene, lanes per batch, samples per photosite and replicate, sampler, optics
+        kind), instead of tracing them again; the results are the same bits either way.
     scalar_max_rays : int
         Most rays one request may trace in the scalar_spectral fallback (about 17 µs each).
     cache_scenes : int
@@ -73,6 +77,7 @@ class Scene3DConfig:
     llvm_path: str | None = None
     batch_rays: int = 1 << 18
     drjit_batch_rays: int = 1 << 20
+    drjit_freeze: bool = True
     scalar_max_rays: int = 1 << 20
     cache_scenes: int = 4
 

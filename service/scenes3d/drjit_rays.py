@@ -70,6 +70,8 @@ SAMPLERS = ("random", "jittered")
 CDF_NODES_MIN = 4096
 #: u-cells of the guide table that starts the search of the inverse CDF
 GUIDE_CELLS = 1 << 14
+#: recordings :func:`drjit.freeze` keeps of the traced body (least recently used dropped first)
+FROZEN_KEPT = 8
 
 _GOLDEN = 0x9E3779B97F4A7C15
 _MASK64 = 0xFFFFFFFFFFFFFFFF
@@ -161,14 +163,19 @@ def integrate_rays(
     replicates: int,
     seed: int,
     neighbour_sum=None,
+    frozen: bool | None = None,
 ) -> Estimate:
     """Estimate every photosite's filtered radiance (W·sr⁻¹·m⁻²·nm⁻¹) of a 3-D scene (a
     :class:`service.scenes3d.ray_scene.RayScene`) along the sensor's rays, in Dr.Jit (see the module docs);
-    the standard error from the R replicates by :func:`service.engine.integrator.pooled_error`."""
+    the standard error from the R replicates by :func:`service.engine.integrator.pooled_error`.  ``frozen``:
+    replay the recorded kernels of a capture of the same layout (:func:`drjit.freeze`; the same bits as tracing
+    them again); None: ``drjit_freeze`` of the configuration."""
     n, R = int(samples_per_photosite), int(replicates)
     if n < 1 or R < 1 or n % R:
         raise ValueError("samples_per_photosite must be a positive multiple of replicates")
     m = n // R
+    if frozen is None:
+        frozen = current().drjit_freeze
     count = photosites.count
     P = max(1, min(count, drjit_batch_rays() // n))  # whole photosites per batch; a small capture is one short batch
     nbatches = -(-count // P)
@@ -185,7 +192,7 @@ def integrate_rays(
         # evaluated buffers, not literal zeros: a literal would give the first batch a kernel of its own
         dr.make_opaque(out_mean, out_m2, out_ssw, bad)
         for b in range(nbatches):
-            kern.batch(b * P, P, out_mean, out_m2, out_ssw, bad)
+            kern.batch(b * P, P, out_mean, out_m2, out_ssw, bad, frozen)
         mean = np.array(out_mean, dtype=np.float64)
         m2 = np.array(out_m2, dtype=np.float64)
         ssw = np.array(out_ssw, dtype=np.float64)
@@ -198,186 +205,249 @@ def integrate_rays(
 
 
 class _Kernel:
-    """The per-batch traced computation of one request (every request number an opaque variable)."""
+    """The per-batch computation of one request: every request number an evaluated Dr.Jit variable of
+    :attr:`inputs` (a dict, so :func:`drjit.freeze` sees each as an input, never as a constant), the layout
+    (lanes per batch, samples per photosite and replicate, sampler, optics kind) as :attr:`layout`."""
 
     def __init__(self, mi, dr, scene, photosites, optics, responses, sampler_name, n, R, seed):
         self.mi, self.dr = mi, dr
         self.scene = scene.loaded.scene
-        self.integrator = self.scene.integrator()
         self.n, self.R, self.m = n, R, n // R
-        self.jittered = sampler_name == "jittered"
-        self.thin = isinstance(optics, ThinLens)
-        self.inf = self.thin and math.isinf(optics.focus_distance_m)
+        thin = isinstance(optics, ThinLens)
+        inf = thin and math.isinf(optics.focus_distance_m)
+        self.flags = (sampler_name == "jittered", thin, inf)
         F, U, U64 = mi.Float, mi.UInt32, mi.UInt64
 
         def of(t, v):
             return dr.opaque(t, v)
 
-        self.n_o, self.m_o, self.R_o = of(U, n), of(U, self.m), of(U, R)
-        self.count_o, self.cols_o = of(U, photosites.count), of(U, photosites.columns)
         nx, ny = grid_factors(self.m)
-        self.nx_o, self.nxf, self.nyf = of(U, nx), of(F, float(nx)), of(F, float(ny))
-        self.mf = of(F, float(self.m))
-        self.seedmix = of(U64, _splitmix64_int(int(seed) & 0xFFFFFFFFFFFFFFFF))
-        self.c0x = of(F, -0.5 * (photosites.columns - 1) * photosites.pitch_x_m)
-        self.c0y = of(F, 0.5 * (photosites.rows - 1) * photosites.pitch_y_m)
-        self.px, self.py = of(F, photosites.pitch_x_m), of(F, photosites.pitch_y_m)
-        self.aw, self.ah = of(F, photosites.aperture.width_m), of(F, photosites.aperture.height_m)
         cls = photosites.classes
         pattern = np.zeros((1, 1), dtype=np.uint32) if cls is None else np.asarray(cls, dtype=np.uint32)
-        self.pr_o, self.pc_o = of(U, pattern.shape[0]), of(U, pattern.shape[1])
-        self.pattern = U(pattern.reshape(-1))
-        cdf, lam, guide, self.nodes = _cdf_tables_cached(responses)
-        self.cdf, self.lam, self.guide = F(cdf), F(lam), U(guide)
-        self.K_o = of(U, self.nodes)
+        cdf, lam, guide, nodes = _cdf_tables_cached(responses)
         basis = scene.camera.basis()
-        self.M = [[of(F, float(basis[i, j])) for j in range(3)] for i in range(3)]
-        self.origin = [of(F, float(v)) for v in scene.camera.origin]
-        if self.thin:
+        inp: dict[str, Any] = {
+            "n": of(U, n),
+            "m": of(U, self.m),
+            "R": of(U, R),
+            "count": of(U, photosites.count),
+            "cols": of(U, photosites.columns),
+            "nx": of(U, nx),
+            "nxf": of(F, float(nx)),
+            "nyf": of(F, float(ny)),
+            "mf": of(F, float(self.m)),
+            "seedmix": of(U64, _splitmix64_int(int(seed) & 0xFFFFFFFFFFFFFFFF)),
+            "c0x": of(F, -0.5 * (photosites.columns - 1) * photosites.pitch_x_m),
+            "c0y": of(F, 0.5 * (photosites.rows - 1) * photosites.pitch_y_m),
+            "px": of(F, photosites.pitch_x_m),
+            "py": of(F, photosites.pitch_y_m),
+            "aw": of(F, photosites.aperture.width_m),
+            "ah": of(F, photosites.aperture.height_m),
+            "pr": of(U, pattern.shape[0]),
+            "pc": of(U, pattern.shape[1]),
+            "pattern": U(pattern.reshape(-1)),
+            "cdf": F(cdf),
+            "lam": F(lam),
+            "guide": U(guide),
+            "K": of(U, nodes),
+            "M": [of(F, float(basis[i, j])) for i in range(3) for j in range(3)],
+            "origin": [of(F, float(v)) for v in scene.camera.origin],
+        }
+        if thin:
             a, si = optics.pupil_radius_m, optics.image_distance_m
-            self.a, self.si = of(F, a), of(F, si)
-            self.wk = of(F, (math.pi * a * a / (si * si)) / optics.throughput_sr)
-            self.so_si = of(F, 0.0 if self.inf else optics.focus_distance_m / si)
-            self.so = of(F, 0.0 if self.inf else optics.focus_distance_m)
+            inp["a"], inp["si"] = of(F, a), of(F, si)
+            inp["wk"] = of(F, (math.pi * a * a / (si * si)) / optics.throughput_sr)
+            inp["so_si"] = of(F, 0.0 if inf else optics.focus_distance_m / si)
+            inp["so"] = of(F, 0.0 if inf else optics.focus_distance_m)
         else:
-            self.f = of(F, optics.focal_length_m)
+            inp["f"] = of(F, optics.focal_length_m)
+        self.inputs = inp
         self.sampler = mi.load_dict({"type": "independent"})
 
-    def _stratum(self, j, key):
-        """Kensler's (2013) hashed permutation of j ∈ [0, m) keyed by ``key`` (uint32), cycle-walking."""
-        dr, U = self.dr, self.mi.UInt32
-        mo = self.m_o
-        w = mo - 1
-        for s in (1, 2, 4, 8, 16):
-            w = w | (w >> s)
-
-        def body(i, go):
-            i = _kensler_round(i, key, w)
-            return i, i >= mo
-
-        i0 = _kensler_round(U(j), key, w)
-        i, _ = dr.while_loop((i0, i0 >= mo), lambda i, go: go, body)
-        return (i + key) % mo
-
-    def _inverse_cdf(self, cls, u):
-        """λ (nm) = CDF⁻¹(u) of class ``cls``'s table, as ``np.interp(u, cdf, λ)``: the interval [j, j + 1] with
-        CDF_j ≤ u < CDF_{j+1}, found by walking from the guide table's start (one or two steps but in the
-        tails of Q·λ), then linear interpolation in it."""
-        dr, F, U = self.dr, self.mi.Float, self.mi.UInt32
-        base = cls * self.K_o
-        cell = dr.minimum(U(u * float(GUIDE_CELLS)), GUIDE_CELLS - 1)
-        j0 = dr.gather(U, self.guide, cls * GUIDE_CELLS + cell)
-        last = self.K_o - 2
-
-        def more(j):
-            return (j < last) & (dr.gather(F, self.cdf, base + j + 1) <= u)
-
-        (j,) = dr.while_loop((j0,), more, lambda j: (j + 1,))
-        c0 = dr.gather(F, self.cdf, base + j)
-        c1 = dr.gather(F, self.cdf, base + j + 1)
-        l0 = dr.gather(F, self.lam, base + j)
-        l1 = dr.gather(F, self.lam, base + j + 1)
-        span = c1 - c0
-        t = dr.select(span > 0, (u - c0) / dr.select(span > 0, span, 1.0), 0.0)
-        return dr.fma(dr.clip(t, 0.0, 1.0), l1 - l0, l0)
-
-    def batch(self, p0: int, P: int, out_mean, out_m2, out_ssw, bad) -> None:
+    def batch(self, p0: int, P: int, out_mean, out_m2, out_ssw, bad, frozen: bool) -> None:
+        """Photosites p0 .. p0 + P − 1 into the outputs (the traced body frozen or not)."""
         mi, dr = self.mi, self.dr
-        F, F64, U, U64 = mi.Float, mi.Float64, mi.UInt32, mi.UInt64
-        N = P * self.n
-        lane = dr.arange(U, N)
-        pl = lane // self.n_o
-        s = lane - pl * self.n_o
-        r = s // self.m_o
-        j = s - r * self.m_o
-        pix = dr.opaque(U, p0) + pl
-        active = pix < self.count_o
-        row = pix // self.cols_o
-        col = pix - row * self.cols_o
-        g = U64(pix) * U64(self.n_o) + U64(s)
-        key = _splitmix64(dr, g ^ self.seedmix)
-        rng = mi.PCG32(N)
-        rng.seed(key, g)
-        # the aperture point
-        if self.jittered:
-            ix = j % self.nx_o
-            iy = j // self.nx_o
-            ua = (F(ix) + rng.next_float32()) / self.nxf
-            va = (F(iy) + rng.next_float32()) / self.nyf
+        U = mi.UInt32
+        inp = dict(self.inputs)
+        inp["p0"] = dr.opaque(U, p0)
+        layout = (P, self.n, self.R, self.m, *self.flags)
+        args = (mi, inp, self.scene, self.sampler, layout)
+        if frozen and id(self.scene) not in _UNFREEZABLE:
+            try:
+                mean, m2, ssw, nbad = _frozen_body(dr)(*args)
+            except RuntimeError as exc:  # a scene Dr.Jit cannot record (e.g. a virtual call it cannot see)
+                if "frozen function" not in str(exc):
+                    raise
+                _UNFREEZABLE.add(id(self.scene))  # an id reused later costs only the tracing; results are equal
+                mean, m2, ssw, nbad = _body(*args)
         else:
-            ua, va = rng.next_float32(), rng.next_float32()
-
-        def extra(dim: int):
-            if not self.jittered:
-                return rng.next_float32()
-            salt = self.seedmix + U64((_GOLDEN * (dim + 1)) & _MASK64)
-            hk = U(_splitmix64(dr, (U64(pix) * U64(self.R_o) + U64(r)) ^ salt) >> 32)
-            return (F(self._stratum(j, hk)) + rng.next_float32()) / self.mf
-
-        xs = self.c0x + F(col) * self.px + (ua - 0.5) * self.aw
-        ys = self.c0y - F(row) * self.py + (0.5 - va) * self.ah
-        # the ray in camera coordinates and its weight
-        if self.thin:
-            lx, ly = _concentric_disk(dr, extra(0), extra(1))
-            lx, ly = lx * self.a, ly * self.a
-            dx, dy = lx + xs, ly + ys
-            r2 = dx * dx + dy * dy + self.si * self.si
-            c2 = self.si * self.si / r2
-            w = c2 * c2 * self.wk
-            if self.inf:
-                d = [xs, ys, self.si + 0.0 * xs]
-            else:
-                d = [xs * self.so_si - lx, ys * self.so_si - ly, self.so + 0.0 * xs]
-            o = [lx, ly, 0.0 * xs]
-            ul = extra(2)
-        else:
-            r2 = xs * xs + ys * ys + self.f * self.f
-            c2 = self.f * self.f / r2
-            w = c2 * c2
-            d = [xs, ys, self.f + 0.0 * xs]
-            o = [0.0 * xs, 0.0 * xs, 0.0 * xs]
-            ul = extra(0)
-        inv = dr.rsqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-        d = [c * inv for c in d]
-        M = self.M
-        ow = [M[i][0] * o[0] + M[i][1] * o[1] + M[i][2] * o[2] + self.origin[i] for i in range(3)]
-        dw = [M[i][0] * d[0] + M[i][1] * d[1] + M[i][2] * d[2] for i in range(3)]
-        # 4 hero wavelengths of the photosite's class
-        cls = dr.gather(U, self.pattern, (row % self.pr_o) * self.pc_o + col % self.pc_o)
-        lams = []
-        for q in range(4):
-            uq = ul + q / 4
-            uq = dr.select(uq >= 1.0, uq - 1.0, uq)
-            lams.append(self._inverse_cdf(cls, uq))
-        ray = mi.Ray3f(mi.Point3f(*ow), mi.Vector3f(*dw), 0.0, mi.Spectrum(*lams))
-        self.sampler.seed(U(_splitmix64(dr, key ^ U64(0x5EED)) >> 32), N)
-        L, _, _ = self.integrator.sample(self.scene, self.sampler, ray, None, active)
-        total = F(0.0)
-        nonfinite = mi.Bool(False)
-        for q in range(4):
-            lq = L[q]
-            ok = dr.isfinite(lq)
-            nonfinite |= ~ok
-            total += dr.select(ok, lq, 0.0)
-        v = dr.select(active, total * 0.25 * w, 0.0)
-        nonfinite &= active
-        dr.scatter_reduce(dr.ReduceOp.Add, bad, U(nonfinite), U(0), active)
-        dr.eval(v, bad)
-        # moments, float64, two passes within the batch
-        f = F64(v)
-        rep = dr.block_sum(f, self.m) * (1.0 / self.m)
-        dev = f - dr.gather(F64, rep, lane // self.m_o)
-        ssw = dr.block_sum(dev * dev, self.n)
-        mean = dr.block_sum(rep, self.R) * (1.0 / self.R)
-        rl = dr.arange(U, P * self.R)
-        dm = rep - dr.gather(F64, mean, rl // self.R_o)
-        m2 = dr.block_sum(dm * dm, self.R)
-        site = dr.opaque(U, p0) + dr.arange(U, P)
-        ok = site < self.count_o
+            mean, m2, ssw, nbad = _body(*args)
+        site = inp["p0"] + dr.arange(U, P)
+        ok = site < inp["count"]
         dr.scatter(out_mean, mean, site, ok)
         dr.scatter(out_m2, m2, site, ok)
         dr.scatter(out_ssw, ssw, site, ok)
-        dr.eval(out_mean, out_m2, out_ssw)
+        dr.scatter_reduce(dr.ReduceOp.Add, bad, nbad, U(0))
+        dr.eval(out_mean, out_m2, out_ssw, bad)
+
+
+_FROZEN: Any = None
+#: ids of loaded Mitsuba scenes whose body Dr.Jit could not record (traced every time instead)
+_UNFREEZABLE: set[int] = set()
+
+
+def _frozen_body(dr):
+    """:func:`_body` under :func:`drjit.freeze` (one recording per scene, layout and tables' sizes; LRU of
+    :data:`FROZEN_KEPT`): a repeated capture replays the recorded kernels without tracing them again."""
+    global _FROZEN
+    if _FROZEN is None:
+        _FROZEN = dr.freeze(_body, limit=FROZEN_KEPT, warn_after=4 * FROZEN_KEPT)
+    return _FROZEN
+
+
+def _body(mi, inp, scene, sampler, layout):
+    """One batch's samples, paths, weights and per-photosite moments (mean, M2, within-replicate SS; float64)
+    and its count of non-finite samples; every request number comes from ``inp``, Python numbers only from
+    ``layout`` = (photosites P, samples n, replicates R, samples per replicate m, jittered, thin lens, focus
+    at infinity)."""
+    import drjit as dr  # noqa: PLC0415 - Dr.Jit comes with Mitsuba, imported only for 3-D scenes
+
+    P, n, R, m, jittered, thin, inf = layout
+    F, F64, U, U64 = mi.Float, mi.Float64, mi.UInt32, mi.UInt64
+    N = P * n
+    lane = dr.arange(U, N)
+    pl = lane // inp["n"]
+    s = lane - pl * inp["n"]
+    r = s // inp["m"]
+    j = s - r * inp["m"]
+    pix = inp["p0"] + pl
+    active = pix < inp["count"]
+    row = pix // inp["cols"]
+    col = pix - row * inp["cols"]
+    g = U64(pix) * U64(inp["n"]) + U64(s)
+    key = _splitmix64(dr, g ^ inp["seedmix"])
+    rng = mi.PCG32(N)
+    rng.seed(key, g)
+    # the aperture point
+    if jittered:
+        ix = j % inp["nx"]
+        iy = j // inp["nx"]
+        ua = (F(ix) + rng.next_float32()) / inp["nxf"]
+        va = (F(iy) + rng.next_float32()) / inp["nyf"]
+    else:
+        ua, va = rng.next_float32(), rng.next_float32()
+
+    def extra(dim: int):
+        if not jittered:
+            return rng.next_float32()
+        salt = inp["seedmix"] + U64((_GOLDEN * (dim + 1)) & _MASK64)
+        hk = U(_splitmix64(dr, (U64(pix) * U64(inp["R"]) + U64(r)) ^ salt) >> 32)
+        return (F(_stratum(dr, U, j, hk, inp["m"])) + rng.next_float32()) / inp["mf"]
+
+    xs = inp["c0x"] + F(col) * inp["px"] + (ua - 0.5) * inp["aw"]
+    ys = inp["c0y"] - F(row) * inp["py"] + (0.5 - va) * inp["ah"]
+    # the ray in camera coordinates and its weight
+    if thin:
+        si = inp["si"]
+        lx, ly = _concentric_disk(dr, extra(0), extra(1))
+        lx, ly = lx * inp["a"], ly * inp["a"]
+        dx, dy = lx + xs, ly + ys
+        r2 = dx * dx + dy * dy + si * si
+        c2 = si * si / r2
+        w = c2 * c2 * inp["wk"]
+        if inf:
+            d = [xs, ys, si + 0.0 * xs]
+        else:
+            d = [xs * inp["so_si"] - lx, ys * inp["so_si"] - ly, inp["so"] + 0.0 * xs]
+        o = [lx, ly, 0.0 * xs]
+        ul = extra(2)
+    else:
+        fl = inp["f"]
+        r2 = xs * xs + ys * ys + fl * fl
+        c2 = fl * fl / r2
+        w = c2 * c2
+        d = [xs, ys, fl + 0.0 * xs]
+        o = [0.0 * xs, 0.0 * xs, 0.0 * xs]
+        ul = extra(0)
+    inv = dr.rsqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    d = [c * inv for c in d]
+    M, origin = inp["M"], inp["origin"]
+    ow = [M[3 * i] * o[0] + M[3 * i + 1] * o[1] + M[3 * i + 2] * o[2] + origin[i] for i in range(3)]
+    dw = [M[3 * i] * d[0] + M[3 * i + 1] * d[1] + M[3 * i + 2] * d[2] for i in range(3)]
+    # 4 hero wavelengths of the photosite's class
+    cls = dr.gather(U, inp["pattern"], (row % inp["pr"]) * inp["pc"] + col % inp["pc"])
+    lams = []
+    for q in range(4):
+        uq = ul + q / 4
+        uq = dr.select(uq >= 1.0, uq - 1.0, uq)
+        lams.append(_inverse_cdf(dr, F, U, inp, cls, uq))
+    ray = mi.Ray3f(mi.Point3f(*ow), mi.Vector3f(*dw), 0.0, mi.Spectrum(*lams))
+    sampler.seed(U(_splitmix64(dr, key ^ U64(0x5EED)) >> 32), N)
+    L, _, _ = scene.integrator().sample(scene, sampler, ray, None, active)
+    # the sampler is an input of the frozen body, so its state is an output and would be evaluated, which
+    # re-runs the path loop that advances it: replaced by a one-lane state first (nothing uses it after this)
+    sampler.seed(0, 1)
+    total = F(0.0)
+    nonfinite = mi.Bool(False)
+    for q in range(4):
+        lq = L[q]
+        ok = dr.isfinite(lq)
+        nonfinite |= ~ok
+        total += dr.select(ok, lq, 0.0)
+    v = dr.select(active, total * 0.25 * w, 0.0)
+    nonfinite &= active
+    nbad = dr.zeros(U, 1)
+    dr.scatter_reduce(dr.ReduceOp.Add, nbad, U(nonfinite), U(0), active)
+    dr.eval(v, nbad)
+    # moments, float64, two passes within the batch
+    f = F64(v)
+    rep = dr.block_sum(f, m) * (1.0 / m)
+    dev = f - dr.gather(F64, rep, lane // inp["m"])
+    ssw = dr.block_sum(dev * dev, n)
+    mean = dr.block_sum(rep, R) * (1.0 / R)
+    rl = dr.arange(U, P * R)
+    dm = rep - dr.gather(F64, mean, rl // inp["R"])
+    m2 = dr.block_sum(dm * dm, R)
+    dr.eval(mean, m2, ssw)
+    return mean, m2, ssw, nbad
+
+
+def _stratum(dr, U, j, key, mo):
+    """Kensler's (2013) hashed permutation of j ∈ [0, m) keyed by ``key`` (uint32), cycle-walking (m = ``mo``)."""
+    w = mo - 1
+    for s in (1, 2, 4, 8, 16):
+        w = w | (w >> s)
+
+    def body(i, go):
+        i = _kensler_round(i, key, w)
+        return i, i >= mo
+
+    i0 = _kensler_round(U(j), key, w)
+    i, _ = dr.while_loop((i0, i0 >= mo), lambda i, go: go, body)
+    return (i + key) % mo
+
+
+def _inverse_cdf(dr, F, U, inp, cls, u):
+    """λ (nm) = CDF⁻¹(u) of class ``cls``'s table, as ``np.interp(u, cdf, λ)``: the interval [j, j + 1] with
+    CDF_j ≤ u < CDF_{j+1}, found by walking from the guide table's start (one or two steps but in the
+    tails of Q·λ), then linear interpolation in it."""
+    cdf_t, lam_t, K = inp["cdf"], inp["lam"], inp["K"]
+    base = cls * K
+    cell = dr.minimum(U(u * float(GUIDE_CELLS)), GUIDE_CELLS - 1)
+    j0 = dr.gather(U, inp["guide"], cls * GUIDE_CELLS + cell)
+    last = K - 2
+
+    def more(j):
+        return (j < last) & (dr.gather(F, cdf_t, base + j + 1) <= u)
+
+    (j,) = dr.while_loop((j0,), more, lambda j: (j + 1,))
+    c0 = dr.gather(F, cdf_t, base + j)
+    c1 = dr.gather(F, cdf_t, base + j + 1)
+    l0 = dr.gather(F, lam_t, base + j)
+    l1 = dr.gather(F, lam_t, base + j + 1)
+    span = c1 - c0
+    t = dr.select(span > 0, (u - c0) / dr.select(span > 0, span, 1.0), 0.0)
+    return dr.fma(dr.clip(t, 0.0, 1.0), l1 - l0, l0)
 
 
 def _splitmix64_int(x: int) -> int:
