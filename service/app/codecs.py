@@ -3,8 +3,8 @@
 Each result type (:mod:`service.app.results`) decides what it writes; this module only knows how.  JSON is
 written by orjson (numpy arrays natively, float64 as the shortest repr that reads back to the same double,
 float32 arrays as the shortest repr of the float32; NaN and ±Inf as null); OpenEXR by the OpenEXR library
-straight into memory with :data:`EXR_THREADS` worker threads (ZIP: 16-scanline zlib blocks, compressed in
-parallel; the bytes do not depend on the thread count).
+(ZIP: 16-scanline zlib blocks), large images in strips compressed by :data:`EXR_THREADS` threads and joined
+into the file the library writes in one call (the bytes do not depend on the thread count).
 
 References
 ----------
@@ -19,7 +19,8 @@ import io
 import json
 import os
 import re
-from typing import TYPE_CHECKING, Any
+from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 import orjson
@@ -40,6 +41,7 @@ __all__ = [
     "png_bytes",
     "rows",
     "srgb_encode",
+    "write_exr",
 ]
 
 FORMATS = ("json", "exr", "png")
@@ -132,18 +134,105 @@ def _ascii_escaped(out: bytes) -> bytes:
 
 
 def exr_bytes(channels: dict[str, np.ndarray], header: dict[str, Any], compression: str = "zip") -> bytes:
-    """A scanline OpenEXR file of named float32 channels with string attributes, written in memory by
-    :data:`EXR_THREADS` threads.  ``compression``: "zip" (default: zlib over 16-scanline blocks), "zips"
-    (one scanline per block), "piz" (wavelet + Huffman), "zstd", "rle" or "none" — all lossless for float32;
-    benchmarks/bench_perf_encode.py compares their speed and size."""
+    """A scanline OpenEXR file of named float32 channels with string attributes, in memory.  ``compression``:
+    "zip" (default: zlib over 16-scanline blocks), "zips" (one scanline per block), "piz" (wavelet + Huffman),
+    "zstd", "rle" or "none" — all lossless for float32; benchmarks/bench_perf_encode.py compares their speed
+    and size.  Large images are compressed by :data:`EXR_THREADS` threads in strips (:func:`write_exr`)."""
+    buf = io.BytesIO()
+    write_exr(buf, channels, header, compression)
+    return buf.getvalue()
+
+
+#: scanlines per compressed block of each compression (OpenEXR's own: the strips are multiples of them all)
+_LINES_PER_BLOCK = {"zip": 16, "zips": 1, "piz": 32, "zstd": 1, "rle": 1, "none": 1}
+#: images of fewer pixels are written by one call of the library
+_STRIP_MIN_PIXELS = 2**20
+_STRIP_ROWS = 32
+
+
+def _exr_file(data: dict[str, np.ndarray], header: dict[str, Any], compression: str) -> bytes:
     import OpenEXR  # noqa: PLC0415  (binary extension, loaded when the first EXR is written)
 
-    data = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
     comp = getattr(OpenEXR, ("NO" if compression == "none" else compression.upper()) + "_COMPRESSION")
     head = {"compression": comp, "type": OpenEXR.scanlineimage, **header}
     buf = io.BytesIO()
-    OpenEXR.File(head, data, EXR_THREADS).write(buf)
+    OpenEXR.File(head, data, 1).write(buf)
     return buf.getvalue()
+
+
+def _header_end(f: bytes) -> tuple[int, int]:
+    """(end of the header = start of the offset table, byte offset of the dataWindow's value) of a single-part
+    scanline OpenEXR file (Kainz, Bogart & Stanczyk 2013: magic, version, attributes name\0type\0size value,
+    a null byte)."""
+    p, window = 8, -1
+    while f[p] != 0:
+        e = f.index(b"\0", p)
+        e2 = f.index(b"\0", e + 1)
+        size = int.from_bytes(f[e2 + 1 : e2 + 5], "little")
+        if f[p:e] == b"dataWindow":
+            window = e2 + 5
+        p = e2 + 5 + size
+    return p + 1, window
+
+
+def write_exr(out: BinaryIO, channels: dict[str, np.ndarray], header: dict[str, Any], compression: str = "zip") -> int:
+    """Write the OpenEXR file of :func:`exr_bytes` to the binary stream ``out`` (seekable); returns its size.
+
+    The OpenEXR Python binding writes a file with one thread whatever its thread settings, but releases the
+    GIL while it compresses.  So an image of :data:`_STRIP_MIN_PIXELS` pixels or more is cut into strips of
+    whole compressed blocks, each written by the library (with its data window) on one of
+    :data:`EXR_THREADS` threads; their blocks, which carry their own scanline numbers, are copied in order
+    behind the whole image's header (the first strip's, with the full data window) and a new offset table —
+    byte for byte the file the library writes in one call (tests/test_codecs_exr.py).  A strip is written
+    to ``out`` as soon as it and those before it are done, so at most a few strips wait in memory."""
+    data = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
+    shapes = {a.shape for a in data.values()}
+    lines = _LINES_PER_BLOCK[compression]
+    if (
+        len(shapes) != 1
+        or len(next(iter(shapes))) != 2
+        or next(iter(shapes))[0] * next(iter(shapes))[1] < _STRIP_MIN_PIXELS
+    ):
+        f = _exr_file(data, header, compression)
+        out.write(f)
+        return len(f)
+    rows, cols = next(iter(shapes))
+    strip = max(_STRIP_ROWS, -(-rows // (4 * EXR_THREADS)) // _STRIP_ROWS * _STRIP_ROWS)
+    starts = list(range(0, rows, strip))
+    display = ((0, 0), (cols - 1, rows - 1))
+
+    def one(y0: int) -> bytes:
+        y1 = min(rows, y0 + strip)
+        head = {**header, "dataWindow": ((0, y0), (cols - 1, y1 - 1)), "displayWindow": display}
+        return _exr_file({k: a[y0:y1] for k, a in data.items()}, head, compression)
+
+    nblocks = -(-rows // lines)
+    base = out.tell()
+    table = np.empty(nblocks, dtype="<u8")
+    with ThreadPoolExecutor(max_workers=EXR_THREADS) as pool:
+        done = 0
+        pos = 0
+        for i, f in enumerate(pool.map(one, starts)):
+            end, window = _header_end(f)
+            n = -(-(min(rows, starts[i] + strip) - starts[i]) // lines)
+            offs = np.frombuffer(f, dtype="<u8", count=n, offset=end)
+            if i == 0:
+                head = bytearray(f[:end])
+                head[window + 12 : window + 16] = int(rows - 1).to_bytes(4, "little", signed=True)
+                pos = len(head) + 8 * nblocks
+                out.write(bytes(head))
+                out.write(table.tobytes())  # placeholder, rewritten below
+            table[done : done + n] = offs - offs[0] + pos
+            body = memoryview(f)[int(offs[0]) :]
+            out.write(body)
+            pos += len(body)
+            done += n
+            del f, body
+    stop = out.tell()
+    out.seek(base + len(head))
+    out.write(table.tobytes())
+    out.seek(stop)
+    return stop - base
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
