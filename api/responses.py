@@ -4,15 +4,19 @@ bytes the application layer encoded.
 :func:`documented` builds a route's ``responses=``: the 200 entry naming its schema (and the other media
 types it can return) followed by its error responses (:func:`error_responses`, bodies
 :class:`api.schemas.ErrorResponse`).  :func:`json_response` and :func:`media_response` wrap encoded bytes,
-unchanged, in a :class:`fastapi.Response`; :func:`timing` and :func:`inline` are the two headers routes add.
+unchanged, in a :class:`fastapi.Response` — a body of :data:`STREAM_MIN_BYTES` or more is streamed in
+:data:`STREAM_CHUNK_BYTES` slices (with its Content-Length), so the server sends it as the client reads
+instead of copying all of it into the socket's buffer; :func:`file_response` streams a temporary file and
+closes it.  :func:`timing` and :func:`inline` are the two headers routes add.
 """
 
 from __future__ import annotations
 
 import time
-from typing import Any
+from collections.abc import AsyncIterator, Iterator
+from typing import IO, Any
 
-from fastapi.responses import Response
+from fastapi.responses import Response, StreamingResponse
 
 from service.app.codecs import MEDIA_TYPES
 
@@ -21,8 +25,11 @@ from .schemas import ErrorResponse
 __all__ = [
     "ERRORS",
     "TIMING_HEADER",
+    "STREAM_CHUNK_BYTES",
+    "STREAM_MIN_BYTES",
     "documented",
     "error_responses",
+    "file_response",
     "inline",
     "json_response",
     "media_response",
@@ -31,6 +38,10 @@ __all__ = [
 ]
 
 TIMING_HEADER = "X-Sensorium-Timing-s"
+#: bodies of this many bytes or more are streamed
+STREAM_MIN_BYTES = 1 << 20
+#: the slices a streamed body is sent in
+STREAM_CHUNK_BYTES = 1 << 20
 
 
 def error_responses(
@@ -91,11 +102,38 @@ def inline(filename: str) -> dict[str, str]:
     return {"Content-Disposition": f'inline; filename="{filename}"'}
 
 
+def _body(body: bytes, media_type: str, headers: dict[str, str] | None, status_code: int = 200) -> Response:
+    if len(body) < STREAM_MIN_BYTES:
+        return Response(content=body, media_type=media_type, status_code=status_code, headers=headers)
+
+    async def slices() -> AsyncIterator[memoryview]:
+        view = memoryview(body)
+        for i in range(0, len(view), STREAM_CHUNK_BYTES):
+            yield view[i : i + STREAM_CHUNK_BYTES]
+
+    head = {**(headers or {}), "Content-Length": str(len(body))}
+    return StreamingResponse(slices(), media_type=media_type, status_code=status_code, headers=head)
+
+
 def json_response(body: bytes, headers: dict[str, str] | None = None, status_code: int = 200) -> Response:
     """``body`` (encoded JSON) as an application/json response."""
-    return Response(content=body, media_type="application/json", status_code=status_code, headers=headers)
+    return _body(body, "application/json", headers, status_code)
 
 
 def media_response(body: bytes, fmt: str, headers: dict[str, str] | None = None) -> Response:
     """``body`` encoded in ``fmt`` (json, exr or png) with that format's media type."""
-    return Response(content=body, media_type=MEDIA_TYPES[fmt], headers=headers)
+    return _body(body, MEDIA_TYPES[fmt], headers)
+
+
+def file_response(f: IO[bytes], size: int, fmt: str, headers: dict[str, str] | None = None) -> Response:
+    """The ``size`` bytes of the open temporary file ``f`` (read from its start, closed when sent or when the
+    client goes away) with the media type of ``fmt``."""
+
+    def chunks() -> Iterator[bytes]:
+        with f:
+            f.seek(0)
+            while chunk := f.read(STREAM_CHUNK_BYTES):
+                yield chunk
+
+    head = {**(headers or {}), "Content-Length": str(size)}
+    return StreamingResponse(chunks(), media_type=MEDIA_TYPES[fmt], headers=head)

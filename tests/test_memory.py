@@ -132,3 +132,23 @@ def test_large_capture_to_exr_stays_within_its_memory_bound(side, spp, bound_mib
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["bytes"] > 4 * side * side  # two float32 channels, barely compressible
     assert got["peak_mib"] < bound_mib
+
+
+def test_large_bodies_are_streamed_with_the_same_bytes(monkeypatch, client):
+    """OpenEXR through a temporary file and JSON in slices: the bytes encode() gives, with Content-Length."""
+    import api.responses
+    import api.routers.simulate
+
+    monkeypatch.setattr(api.routers.simulate, "EXR_FILE_MIN_PIXELS", 1000)
+    monkeypatch.setattr(api.responses, "STREAM_CHUNK_BYTES", 4096)
+    req = _request("jittered", 48, 40, 4)
+    ref = capture(req, Limits())
+    r = client.post("/v1/captures?format=exr", json=req)
+    assert r.status_code == 200 and r.headers["content-type"] == "image/x-exr"
+    assert r.content == encode(ref, "exr") and int(r.headers["content-length"]) == len(r.content)
+    monkeypatch.setattr(api.responses, "STREAM_MIN_BYTES", 1000)
+    r = client.post("/v1/captures", json=req)
+    body, want = r.json(), json.loads(encode(ref, "json"))
+    for k in ("timing_s", "timings_s"):
+        body.pop(k), want.pop(k)
+    assert r.status_code == 200 and body == want and int(r.headers["content-length"]) == len(r.content)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tempfile
 from typing import Literal
 
 from fastapi import APIRouter, Query, Request
@@ -13,7 +14,7 @@ from service.app.display import display
 from service.app.pictures import View, picture_png
 from service.app.results import Result
 
-from ..responses import ERRORS, documented, inline, media_response, timing
+from ..responses import ERRORS, documented, file_response, inline, media_response, timing
 from ..schemas import CaptureRequest, CaptureResponse, DisplayRequest, DisplayResponse
 
 __all__ = ["router"]
@@ -24,12 +25,23 @@ Format = Literal["json", "exr", "png"]
 
 _IMAGE = ("image/x-exr", "image/png")
 _DESCRIPTION = "the result: JSON (default), float32 OpenEXR or 8-bit PNG preview"
+#: OpenEXR results of this many pixels or more go through a temporary file
+EXR_FILE_MIN_PIXELS = 2**22
 
 
 def _respond(result: Result, fmt: str, name: str, view: str = "preview", axes: bool = False) -> Response:
     headers = timing(result.timing_s)
     if fmt != "json":
         headers.update(inline(f"{name}.{fmt}"))
+    if fmt == "exr" and result.mean.size >= EXR_FILE_MIN_PIXELS:
+        # written strip by strip to a temporary file and streamed from it: the file never sits in memory
+        f = tempfile.TemporaryFile()
+        try:
+            size = result.write_exr(f)
+        except BaseException:
+            f.close()
+            raise
+        return file_response(f, size, fmt, headers)
     body = picture_png(result, view, axes) if fmt == "png" else encode(result, fmt)
     return media_response(body, fmt, headers)
 

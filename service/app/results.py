@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, BinaryIO, ClassVar
 
 import numpy as np
 
@@ -140,6 +140,10 @@ class Result:
 
     def to_exr(self) -> bytes:
         return codecs.exr_bytes(self.exr_channels(), self.exr_header())
+
+    def write_exr(self, out: BinaryIO) -> int:
+        """The bytes of :meth:`to_exr` written to the seekable binary stream ``out``; returns their count."""
+        return codecs.write_exr(out, self.exr_channels(), self.exr_header())
 
     # ------------------------------------------------------------ PNG
     def preview_linear(self) -> np.ndarray:

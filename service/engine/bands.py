@@ -6,9 +6,9 @@ need, rounded out to whole blocks of the sampler's counter-keyed streams) gets i
 :func:`service.engine.kernels.area_moments_plan` and its standard errors from
 :func:`service.engine.integrator.pooled_error` over the very same row blocks the whole-image call uses, and only
 the band's own rows are copied into the outputs — float32 where the output is float32 anyway (OpenEXR), so an
-8192² capture holds two float32 images and one float64 image of degrees of freedom instead of six float64
-images.  The per-photosite degrees of freedom are summarised (min, median, max, as the plan reports them) and,
-for float32 outputs, not kept.
+8192² capture holds two float32 images and the float64 degrees of freedom of the photosites that have one
+(packed, for their median) instead of six float64 images.  For float32 outputs the degrees of freedom
+are only summarised (min, median, max, as the plan reports them), not kept.
 
 :class:`SquareMean` is the mean of squares every result's ``estimated_rmse`` uses: NaN-skipping, summed in
 chunks of :data:`CHUNK` values, so that a band-by-band sum and a whole-array sum are the same bits (for fewer
@@ -117,8 +117,8 @@ class _BandSum(GridNeighbourSum):
 
 
 def _summary(d: np.ndarray, valid: int, lo: float, hi: float) -> dict[str, float] | None:
-    """min, median, max of the ``valid`` finite values of ``d`` (the others +inf), as ``np.median`` of them;
-    ``d`` is reordered in place."""
+    """min (``lo``), median and max (``hi``) of the ``valid`` values ``d``, the median as ``np.median`` gives
+    it; ``d`` is reordered in place."""
     if valid == 0:
         return None
     k = [(valid - 1) // 2, valid // 2]
@@ -198,13 +198,11 @@ def integrate_plan_area_banded(
         else:
             ok = np.isfinite(d) & (se_b[loc] > 0)
             nv = int(np.count_nonzero(ok))
-            if nv:
+            if nv:  # packed at the front: pages never written are never resident
+                dof_out[valid : valid + nv] = d[ok]
+                lo = min(lo, float(dof_out[valid : valid + nv].min()))
+                hi = max(hi, float(dof_out[valid : valid + nv].max()))
                 valid += nv
-                lo = min(lo, float(d[ok].min()))
-                hi = max(hi, float(d[ok].max()))
-            dd = dof_out[dst]
-            dd[...] = d
-            np.copyto(dd, np.inf, where=~ok)
         del mean_b, se_b, dof_b, spare
     used = np.broadcast_to(np.int64(n), (count,))
     out = BandedEstimate(
@@ -212,6 +210,6 @@ def integrate_plan_area_banded(
         dof=dof_out if keep_dof else None, rmse=acc.value() if neighbour_sum is not None else None,
     )  # fmt: skip
     if not keep_dof:
-        out.dof_summary = _summary(dof_out, valid, lo, hi)
+        out.dof_summary = _summary(dof_out[:valid], valid, lo, hi)
         del dof_out
     return out
