@@ -1,22 +1,21 @@
 """Issue 15, encoders: OpenEXR encode + write of a large capture's two float32 channels, and JSON of a 256² capture.
 
-* EXR: ``service.app.codecs.exr_bytes`` (in memory, ``EXR_THREADS`` OpenEXR threads) for each lossless
-  compression (ZIP — the service's — ZIPS, PIZ, ZSTD, RLE, none) against the previous writer (one thread,
-  through a temporary file, ZIP), interleaved, medians of ``--repeats`` (≥ 5); the channels are a zone plate's
-  mean with Monte Carlo noise and its standard error at ``--side``² (default 8192²).  Goal: ≤ 2 s at 8192².
+* EXR: for each lossless compression (ZIP — the service's — ZIPS, PIZ, ZSTD, RLE, none) the OpenEXR
+  library in one call (one thread: the binding writes with one thread whatever its thread settings) against
+  ``service.app.codecs.exr_bytes`` (strips on ``EXR_THREADS`` threads, the same bytes — checked), in memory,
+  interleaved, medians of ``--repeats`` (≥ 5), with the file sizes; the channels are a zone plate's mean with
+  Monte Carlo noise and its standard error at ``--side``² (default 8192²).  Goal: ≤ 2 s at 8192².
 * JSON: ``CaptureResult.to_json`` (orjson) against the previous standard-library encoder on the same
   256² × 16 spp capture, interleaved; both bodies parse to the same values (checked).
 
-Usage: python benchmarks/bench_perf_encode.py [--side 8192] [--repeats 5]
+Usage: python benchmarks/bench_perf_encode.py [--side 8192] [--repeats 5] [--compressions zip,zstd,none]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import tempfile
 import time
 
 import _common  # noqa: F401  (puts the repository root on sys.path)
@@ -27,20 +26,6 @@ from _common import LoadMonitor, environment_lines, load_line, md_table
 from service import capture
 from service.app import codecs
 from service.engine.limits import Limits
-
-
-def old_exr(channels: dict[str, np.ndarray], header: dict) -> bytes:
-    """The previous writer: one thread, ZIP, through a temporary file."""
-    data = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
-    head = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **header}
-    fd, path = tempfile.mkstemp(suffix=".exr")
-    os.close(fd)
-    try:
-        OpenEXR.File(head, data, 1).write(path)
-        with open(path, "rb") as f:
-            return f.read()
-    finally:
-        os.unlink(path)
 
 
 def old_json(body: dict) -> bytes:
@@ -68,6 +53,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--side", type=int, default=8192)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--compressions", default="zip,zips,piz,zstd,rle,none")
+    ap.add_argument("--no-json", action="store_true")
     args = ap.parse_args()
     reps = max(5, args.repeats)
     monitor = LoadMonitor()
@@ -81,17 +68,31 @@ def main() -> None:
     del x, y
     ch = {"mean": mean, "std_error": se}
     head = {"units": "W·sr⁻¹·m⁻²·nm⁻¹"}
-    comps = ("zip", "zips", "piz", "zstd", "rle", "none")
-    fns = {"previous (ZIP, 1 thread, temp file)": lambda: old_exr(ch, head)}
+    comps = args.compressions.split(",")
+    fns = {}
     for c in comps:
-        fns[c] = lambda c=c: codecs.exr_bytes(ch, head, compression=c)
-    sizes = {k: len(f()) for k, f in fns.items()}
+        fns[(c, "library")] = lambda c=c: codecs._exr_file(dict(ch), head, c)
+        fns[(c, "strips")] = lambda c=c: codecs.exr_bytes(ch, head, compression=c)
+    sizes = {}
+    for c in comps:
+        a, b = fns[(c, "library")](), fns[(c, "strips")]()
+        assert a == b, f"{c}: the strips differ from the library's file"
+        sizes[c] = len(a)
+        del a, b
     t = med(fns, reps)
-    base = t["previous (ZIP, 1 thread, temp file)"]
-    rows = [[k, t[k], base / t[k], sizes[k] / 2**20] for k in fns]
+    zip_size = sizes.get("zip", max(sizes.values()))
+    rows = [
+        [c, t[(c, "library")], t[(c, "strips")], t[(c, "library")] / t[(c, "strips")], sizes[c] / 2**20,
+         sizes[c] / zip_size]
+        for c in comps
+    ]  # fmt: skip
     print(f"\n## OpenEXR encode + write, {side}² × 2 float32 channels (medians of {reps} interleaved)\n")
-    print(md_table(["writer", "s (goal ≤ 2 s at 8192²)", "speed-up vs previous", "MiB"], rows))
+    head_row = ["compression", "library, 1 thread, s", f"strips, {codecs.EXR_THREADS} threads, s (goal ≤ 2 s)"]
+    print(md_table([*head_row, "speed-up", "MiB", "size ÷ ZIP"], rows))
 
+    if args.no_json:
+        print("\n" + load_line(None, monitor.foreign_cores()))
+        return
     req = {
         "scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0},
         "sensor": {"kind": "ccd", "rows": 256, "columns": 256, "pitch_m": 5e-6, "fill_factor": 1.0},

@@ -41,3 +41,19 @@ def test_strips_written_behind_other_bytes_of_a_stream():
     buf.write(b"prefix")
     size = codecs.write_exr(buf, ch, {}, "zip")
     assert buf.getvalue()[6:] == codecs.exr_bytes(ch, {}, "zip") and size == len(buf.getvalue()) - 6
+
+
+def test_the_compression_is_chosen_per_request(client, capture_body):
+    """?exr_compression= writes the file in that compression (the library's own bytes); an unknown one is a
+    422 naming the parameter."""
+    from service import capture
+    from service.engine.limits import Limits
+
+    body = capture_body()
+    ref = capture(body, Limits())
+    for comp in ("zstd", "none"):
+        r = client.post(f"/v1/captures?format=exr&exr_compression={comp}", json=body)
+        assert r.status_code == 200 and r.content == ref.to_exr(comp)
+    assert r.content != ref.to_exr("zip")
+    r = client.post("/v1/captures?format=exr&exr_compression=lzw", json=body)
+    assert r.status_code == 422 and "exr_compression" in r.text

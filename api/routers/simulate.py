@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import tempfile
-from typing import Literal
+from typing import Any, Literal
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
@@ -22,6 +22,17 @@ __all__ = ["router"]
 router = APIRouter(prefix="/v1")
 
 Format = Literal["json", "exr", "png"]
+ExrCompression = Literal["zip", "zips", "piz", "zstd", "rle", "none"]
+
+
+def _compression() -> Any:
+    return Query(
+        "zip",
+        description="exr only: the lossless compression — zip (default; every OpenEXR reader), zips, piz, rle, none "
+        "(the fastest to write; Monte Carlo float32 noise barely compresses), zstd (the smallest and fast; needs "
+        "OpenEXR ≥ 3.4 to read)",
+    )
+
 
 _IMAGE = ("image/x-exr", "image/png")
 _DESCRIPTION = "the result: JSON (default), float32 OpenEXR or 8-bit PNG preview"
@@ -29,7 +40,9 @@ _DESCRIPTION = "the result: JSON (default), float32 OpenEXR or 8-bit PNG preview
 EXR_FILE_MIN_PIXELS = 2**22
 
 
-def _respond(result: Result, fmt: str, name: str, view: str = "preview", axes: bool = False) -> Response:
+def _respond(
+    result: Result, fmt: str, name: str, view: str = "preview", axes: bool = False, compression: str = "zip"
+) -> Response:
     headers = timing(result.timing_s)
     if fmt != "json":
         headers.update(inline(f"{name}.{fmt}"))
@@ -37,12 +50,12 @@ def _respond(result: Result, fmt: str, name: str, view: str = "preview", axes: b
         # written strip by strip to a temporary file and streamed from it: the file never sits in memory
         f = tempfile.TemporaryFile()
         try:
-            size = result.write_exr(f)
+            size = result.write_exr(f, compression)
         except BaseException:
             f.close()
             raise
         return file_response(f, size, fmt, headers)
-    body = picture_png(result, view, axes) if fmt == "png" else encode(result, fmt)
+    body = picture_png(result, view, axes) if fmt == "png" else encode(result, fmt, compression)
     return media_response(body, fmt, headers)
 
 
@@ -59,6 +72,7 @@ def create_capture(
         "scale bar in µm; the retina with an L/M/S legend) or std_error (the standard-error map)",
     ),
     axes: bool = Query(False, description="png figures: axes in µm on the sensor instead of a scale bar"),
+    exr_compression: ExrCompression = _compression(),
 ) -> Response:
     """Image a scene with a sensor: the Monte Carlo imager integral per photosite, its standard error,
     and the sensor chain to the requested quantity."""
@@ -66,7 +80,7 @@ def create_capture(
         result = capture(body, request.app.state.limits, output_format=format)
         if format == "png" and view != "preview":
             return _respond(result, format, "capture", view, axes)
-    return _respond(result, format, "capture")
+    return _respond(result, format, "capture", compression=exr_compression)
 
 
 @router.post(
@@ -75,9 +89,12 @@ def create_capture(
     summary="Simulate a displayed image",
 )
 def create_display(
-    body: DisplayRequest, request: Request, format: Format = Query("json", description="json, exr or png")
+    body: DisplayRequest,
+    request: Request,
+    format: Format = Query("json", description="json, exr or png"),
+    exr_compression: ExrCompression = _compression(),
 ) -> Response:
     """Reconstruct a digital image as a display's continuous emitted light, sampled on an oversampled grid."""
     with request.app.state.slots:
         result = display(body, request.app.state.limits, output_format=format)
-    return _respond(result, format, "display")
+    return _respond(result, format, "display", compression=exr_compression)

@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from service.app.results import Result
 
 __all__ = [
+    "EXR_COMPRESSIONS",
     "EXR_THREADS",
     "FORMATS",
     "MEDIA_TYPES",
@@ -45,6 +46,8 @@ __all__ = [
 ]
 
 FORMATS = ("json", "exr", "png")
+#: the lossless OpenEXR compressions offered (OpenEXR's names, lower case; "none" for NO_COMPRESSION)
+EXR_COMPRESSIONS = ("zip", "zips", "piz", "zstd", "rle", "none")
 MEDIA_TYPES = {"json": "application/json", "exr": "image/x-exr", "png": "image/png"}
 #: OpenEXR worker threads per file written (its compression runs in parallel over scanline blocks)
 EXR_THREADS = max(1, min(4, os.cpu_count() or 1))
@@ -254,12 +257,13 @@ def png_bytes(code: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def encode(result: Result, fmt: str) -> bytes:
-    """Bytes of ``result`` in ``fmt`` (json, exr or png), by the result type's own encoders."""
+def encode(result: Result, fmt: str, exr_compression: str = "zip") -> bytes:
+    """Bytes of ``result`` in ``fmt`` (json, exr or png), by the result type's own encoders; OpenEXR with
+    ``exr_compression`` (default ZIP)."""
     if fmt == "json":
         return result.to_json()
     if fmt == "exr":
-        return result.to_exr()
+        return result.to_exr(exr_compression)
     if fmt == "png":
         return result.to_png()
     raise InputError("format", f"unsupported format {fmt!r}; expected json, exr or png")

@@ -138,12 +138,13 @@ class Result:
             "estimated_rmse": repr(self.estimated_rmse),
         }
 
-    def to_exr(self) -> bytes:
-        return codecs.exr_bytes(self.exr_channels(), self.exr_header())
+    def to_exr(self, compression: str = "zip") -> bytes:
+        """The OpenEXR file (``compression``: see :func:`service.app.codecs.exr_bytes`)."""
+        return codecs.exr_bytes(self.exr_channels(), self.exr_header(), compression)
 
-    def write_exr(self, out: BinaryIO) -> int:
+    def write_exr(self, out: BinaryIO, compression: str = "zip") -> int:
         """The bytes of :meth:`to_exr` written to the seekable binary stream ``out``; returns their count."""
-        return codecs.write_exr(out, self.exr_channels(), self.exr_header())
+        return codecs.write_exr(out, self.exr_channels(), self.exr_header(), compression)
 
     # ------------------------------------------------------------ PNG
     def preview_linear(self) -> np.ndarray:
