@@ -5,7 +5,7 @@ for GET /v1/health, then for each format (json, exr) sends 3 warm-up requests an
 ones, sequentially, with httpx: a 256 × 256 zone-plate capture at 16 spp, jittered.  Reports
 median, p90 and max client latency, the server's own simulation time (``X-Sensorium-Timing-s``)
 and the response size.  The server is always stopped at the end (terminate, wait, kill).
-Target: median ≤ 300 ms for json.
+Targets on a quiet machine: median ≤ 80 ms for json, ≤ 50 ms for exr.
 
 Usage: python benchmarks/bench_http.py [--requests N]
 """
@@ -28,7 +28,7 @@ from _common import CLEAN_LOAD, ROOT, LoadMonitor, environment_lines, load_line,
 HOST = "127.0.0.1"
 WARMUP = 3
 REQUESTS = 30
-TARGET_MEDIAN_MS = 300.0
+TARGET_MEDIAN_MS = {"json": 80.0, "exr": 50.0}
 STARTUP_TIMEOUT_S = 60.0
 REQUEST_TIMEOUT_S = 120.0
 
@@ -151,7 +151,8 @@ def main() -> None:
 
     rows = []
     for label, r in results.items():
-        verdict = ("met" if r["median"] <= TARGET_MEDIAN_MS else "MISSED") if label == "json" else "–"
+        goal = TARGET_MEDIAN_MS.get(label)
+        verdict = "–" if goal is None else f"≤ {goal:g}: " + ("met" if r["median"] <= goal else "MISSED")
         what = "–" if r["method"] is None else f"{r['method']}, {r['samples']} samples"
         rows.append(
             [
@@ -186,7 +187,7 @@ def main() -> None:
             "bg load (mean)",
             "clean requests",
             "median of clean ms",
-            f"median ≤ {TARGET_MEDIAN_MS:g} ms",
+            "goal (median ms, quiet machine)",
         ],
         rows,
     )

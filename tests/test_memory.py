@@ -104,9 +104,8 @@ def test_square_mean_does_not_depend_on_how_the_values_arrive():
 
 _CHILD = textwrap.dedent(
     """
-    import json, resource, sys
+    import json, resource, sys, tempfile
     from service import capture
-    from service.app.codecs import encode
     from service.engine.limits import Limits
     side, spp = int(sys.argv[1]), int(sys.argv[2])
     req = {"scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0},
@@ -114,8 +113,9 @@ _CHILD = textwrap.dedent(
            "sampling": {"sampler": "jittered", "samples_per_pixel": spp, "seed": 0, "method": "monte_carlo"},
            "output_quantity": "filtered_radiance"}
     lim = Limits(max_photosites=side * side, max_samples=max(2**27, side * side * spp))
-    data = encode(capture(req, lim, output_format="exr"), "exr")
-    print(json.dumps({"peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "bytes": len(data)}))
+    with tempfile.TemporaryFile() as f:  # as POST /v1/captures?format=exr streams it
+        size = capture(req, lim, output_format="exr").write_exr(f)
+    print(json.dumps({"peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "bytes": size}))
     """
 )
 
@@ -123,14 +123,15 @@ _CHILD = textwrap.dedent(
 @pytest.mark.slow
 @pytest.mark.parametrize(("side", "spp", "bound_mib"), [(8192, 4, 1536), (16384, 1, 3072)])
 def test_large_capture_to_exr_stays_within_its_memory_bound(side, spp, bound_mib):
-    """8192² × 4 spp and 16384² × 1 spp captured and written to OpenEXR in a fresh process: peak resident set
-    under 1.5 GiB and 3 GiB (the float64 result alone would be 1.5 GiB and 6 GiB)."""
+    """8192² × 4 spp and 16384² × 1 spp captured and written to OpenEXR (strip by strip to a temporary file, as
+    the HTTP route does) in a fresh process: peak resident set under 1.5 GiB and 3 GiB (the float64 result
+    alone would be 1.5 GiB and 6 GiB)."""
     out = subprocess.run(
         [sys.executable, "-c", _CHILD, str(side), str(spp)], cwd=ROOT, capture_output=True, text=True, timeout=900
     )
     assert out.returncode == 0, out.stderr[-2000:]
     got = json.loads(out.stdout.strip().splitlines()[-1])
-    assert got["bytes"] > 4 * side * side  # two float32 channels, barely compressible
+    assert got["bytes"] > 2 * side * side  # the mean at least: float32 Monte Carlo noise barely compresses
     assert got["peak_mib"] < bound_mib
 
 
