@@ -288,6 +288,25 @@ def test_flicker_exact_factor_and_sampled_time_agree():
     assert np.ptp(exact.mean[:, 0]) > 0.1  # rows see different phases: temporal strobing bands
 
 
+def test_moving_flickering_source_keeps_its_flicker():
+    """A uniform source that moves and flickers: motion changes nothing on a uniform field, so each row's mean is
+    the flicker's closed-form time average over that row's exposure (the motion once hid the flicker: t = 0)."""
+    f, m, T = 130.0, 0.8, 0.004
+    scene = {
+        "kind": "uniform",
+        "radiance": 1.0,
+        "flicker": {"frequency_hz": f, "modulation": m, "phase_rad": 0.3},
+        "velocity_m_s": [1e-3, 0.0],
+    }
+    r = cap(scene, rows=4, columns=4, exposure=T, shutter={"line_delay_s": 5e-4}, spp=64)
+    assert r.plan["dimensions"]["time"]["status"] == "sampled"
+    w = 2 * math.pi * f
+    rows = np.arange(4)[:, None] * 5e-4
+    closed = np.broadcast_to(1 + m * (np.cos(w * rows + 0.3) - np.cos(w * (rows + T) + 0.3)) / (w * T), (4, 4))
+    assert np.all(np.abs(r.mean - closed) < 5 * r.std_error)
+    assert np.ptp(r.mean[:, 0]) > 0.1
+
+
 def test_flicker_factor_limits():
     sh = Shutter(1e-9)
     assert flicker_exposure_factor(sh, 50.0, 1.0, 0.0, 0.0) == pytest.approx(1.0, abs=1e-6)

@@ -205,7 +205,7 @@ def _scene_chain(scene: object) -> tuple[Moving | None, Flicker | None, object] 
     if type(scene) is Flicker:
         flicker, scene = scene, scene.base
     if motion is not None and flicker is not None:
-        # the numpy path evaluates a flicker inside a motion at t = 0 (Moving passes no time to its base)
+        # not fused in the kernel: the numpy path evaluates the flicker at each sample's time inside the motion
         return "a moving, flickering scene"
     if kernel_scene(scene) is None:
         return f"scene {type(scene).__name__} (not an analytic test chart)"

@@ -425,7 +425,8 @@ class Moving(SceneWrapper):
             x, y = ca * dx - sa * dy + cx, sa * dx + ca * dy + cy
         x = x - self.velocity_m_s[0] * t
         y = y - self.velocity_m_s[1] * t
-        return self.base.radiance(x, y, None, wavelength_nm, direction)
+        # the base sees the same time: a moving source may also flicker
+        return self.base.radiance(x, y, t, wavelength_nm, direction)
 
     def max_frequency_cycles_per_m(self, half_extent_m: tuple[float, float]) -> float | None:
         return None
