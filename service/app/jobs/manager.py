@@ -511,16 +511,19 @@ class JobService:
     def _run_task(self, rec: JobRecord, live: _Live) -> dict:
         client = self._cluster.client
         fut = client.submit(run_task, rec.kind, rec.request, self.limits.model_dump(), rec.id, pure=False)
+        done = threading.Event()
+        fut.add_done_callback(lambda _f: done.set())
         try:
             # polled, not fut.result(timeout=…): distributed's sync() can lose a result whose wait times out
-            # just as it arrives (an UnboundLocalError under load)
+            # just as it arrives (an UnboundLocalError under load); the wait between polls ends as soon as the
+            # future is done (a small sweep child takes ~10 ms: a fixed sleep would add up to 20 ms to each)
             while not fut.done():
                 elapsed = time.monotonic() - live.started
                 f = live.progress.get("fraction", 0.0)  # from the worker's progress events (_on_progress)
                 eta = elapsed * (1 - f) / f if f > 0 else None
                 live.progress = {**live.progress, "fraction": f, "elapsed_s": elapsed, "eta_s": eta}
                 live.token.check()
-                time.sleep(0.02)
+                done.wait(0.02)
             return fut.result()
         except Cancelled as c:
             fut.cancel()

@@ -129,6 +129,10 @@ class JobStore:
         with self._connect() as db:
             db.execute("PRAGMA journal_mode=WAL")
             self.migrate(db)
+        # one connection held open for the store's life and never used: while it is open, closing a method's
+        # short connection is not the last close of the database, which in WAL mode checkpoints the log into
+        # the database and deletes it (an fsync and a file re-created by the next write: ~5–20 ms per call)
+        self._keeper = sqlite3.connect(self.path, timeout=30.0, check_same_thread=False)
 
     @contextlib.contextmanager
     def _connect(self) -> Iterator[sqlite3.Connection]:
