@@ -8,7 +8,8 @@ directory — and records its SHA-256; a read checks the hash and reports a mism
 without a record, records whose file is gone.
 
 Every method opens its own short connection (SQLite connections are not shared between threads), so the
-store may be used from the HTTP threads, the job threads and the event loop alike.
+store may be used from the HTTP threads, the job threads and the event loop alike; one more connection stays
+open and idle for the store's life, so that those closes do not checkpoint and delete the WAL each time.
 """
 
 from __future__ import annotations
