@@ -239,9 +239,12 @@ def main() -> None:
         f"within the Monte Carlo error of the image sums); Mitsuba's RMSE / ours = {min(ratio):.2f}–{max(ratio):.2f} (our "
         "aperture samples are jittered and the 4 wavelengths stratified over Q·λ; `mi.render` uses the "
         "independent sampler, so path-tracing noise dominates both); our time per ray is "
-        f"{min(r[3] for r in rows):.1f}–{max(r[3] for r in rows):.1f}× Mitsuba's, because each sample is "
-        "generated, weighted and accumulated in numpy around Mitsuba's kernel (wavelength inverse CDF, ray "
-        "set-up, camera transform, canonical batching: about 1 µs per ray on these cores).",
+        f"{min(r[3] for r in rows):.1f}–{max(r[3] for r in rows):.1f}× Mitsuba's (`plan.renderer.ray_path` says "
+        "which ray path ran: on the Dr.Jit path the rays, hero wavelengths and replicate moments are one traced "
+        "kernel per batch, and the rest is the request, the plan and the pooled error model; the numpy ray path "
+        "generates and accumulates each batch in numpy around Mitsuba's kernel). The `est. rmse` column is the "
+        "root mean square of the per-pixel std_error, dominated by the pixels beside the light; the per-pixel "
+        "coverage of std_error is in CALIBRATION.md.",
         "",
     ]
     (HERE / "MITSUBA.md").write_text("\n".join(lines))
