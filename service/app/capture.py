@@ -30,9 +30,26 @@ from service.engine.limits import Limits
 from service.engine.shutter import Shutter
 from service.engine.spectra import band_indicators, count_factors
 
-__all__ = ["CCD_QUANTITIES", "capture"]
+__all__ = ["CCD_QUANTITIES", "capture", "check_scene_kind"]
 
 CCD_QUANTITIES = ("filtered_radiance", "photons", "electrons", "collected_electrons", "dn")
+
+
+def check_scene_kind(req: CaptureRequest, n_sites: int) -> None:
+    """The checks that depend on the scene's kind, before anything is built: a 3-D scene's optics, method and
+    the scalar fallback's ray limit (for ``n_sites`` photosites); a camera pose only with a 3-D scene."""
+    if req.scene.kind == "mitsuba":
+        # Mitsuba is an optional heavy import: loaded only for 3-D scenes
+        from service.scenes3d.ray_scene import check_request  # noqa: PLC0415
+
+        get_settings()  # reading the settings configures the 3-D scene layer (once per process)
+        check_request(req, n_sites)
+    elif req.camera is not None:
+        raise InputError(
+            "camera",
+            'camera is the pose in a 3-D scene (scene.kind "mitsuba"); a planar scene '
+            "is placed by the optics' scene_distance_m",
+        )
 
 
 def capture(
@@ -60,18 +77,7 @@ def capture(
     n_sites = sensor.rows * sensor.columns
     check_cost(n_sites, req.sampling, limits, "sensor.rows", n_sites, output_format)
     three_d = req.scene.kind == "mitsuba"
-    if three_d:
-        # Mitsuba is an optional heavy import: loaded only for 3-D scenes
-        from service.scenes3d.ray_scene import check_request  # noqa: PLC0415
-
-        get_settings()  # reading the settings configures the 3-D scene layer (once per process)
-        check_request(req, n_sites)
-    elif req.camera is not None:
-        raise InputError(
-            "camera",
-            'camera is the pose in a 3-D scene (scene.kind "mitsuba"); a planar scene '
-            "is placed by the optics' scene_distance_m",
-        )
+    check_scene_kind(req, n_sites)
     scene = build_scene(req.scene, limits, camera=req.camera)
     quantity = req.output_quantity if pipe is None else pipe.raw
     if quantity not in CCD_QUANTITIES:

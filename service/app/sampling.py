@@ -60,21 +60,15 @@ def pattern_cost(request, limits: Limits) -> int:
     req = validated(PatternRequest, request)
     if req.sampler == "poisson_disk":
         _check_poisson_cost(req, limits)
-    if req.radius is not None:
-        field, n = "radius", 4.0 * poisson.PACKING_FRACTION[req.method] / (math.pi * req.radius**2)
-    elif req.count is not None:
-        field, n = "count", float(req.count)
-    else:
-        assert req.grid is not None  # exactly one of count, grid and radius
-        field, n = "grid", float(req.grid[0]) * float(req.grid[1])
+    field, n = _requested_points(req)
     if n > limits.max_pattern_points:
         raise LimitError(field, f"about {n:.0f} points exceed the limit of {limits.max_pattern_points}")
     return int(n)
 
 
-def _check_poisson_cost(req: PatternRequest, limits: Limits) -> None:
-    """Refuse (LimitError naming count, grid or radius) a Poisson-disk set whose estimated work
-    (:func:`service.engine.poisson.work_units`) exceeds ``limits.max_pattern_work``, before generating it."""
+def _requested_points(req: PatternRequest) -> tuple[str, float]:
+    """(the field that sets it, the expected number of points) of a pattern request: ``count``, ``grid`` or
+    ``radius`` (a Poisson-disk radius r gives about 4·packing fraction/(π r²) points in the unit square)."""
     if req.radius is not None:
         field, n = "radius", 4.0 * poisson.PACKING_FRACTION[req.method] / (math.pi * req.radius**2)
     elif req.count is not None:
@@ -82,6 +76,13 @@ def _check_poisson_cost(req: PatternRequest, limits: Limits) -> None:
     else:
         assert req.grid is not None  # exactly one of count, grid and radius
         field, n = "grid", float(req.grid[0]) * float(req.grid[1])
+    return field, n
+
+
+def _check_poisson_cost(req: PatternRequest, limits: Limits) -> None:
+    """Refuse (LimitError naming count, grid or radius) a Poisson-disk set whose estimated work
+    (:func:`service.engine.poisson.work_units`) exceeds ``limits.max_pattern_work``, before generating it."""
+    field, n = _requested_points(req)
     work = poisson.work_units(req.method, n)
     if work > limits.max_pattern_work:
         raise LimitError(

@@ -20,7 +20,7 @@ import numpy as np
 from sensor_models.spec import CharacterizationRequest
 from service.app import sampling as sampling_app
 from service.app.build import build_ccd
-from service.app.capture import capture
+from service.app.capture import capture, check_scene_kind
 from service.app.characterize import characterization, characterization_cost
 from service.app.codecs import encode
 from service.app.display import display
@@ -28,7 +28,6 @@ from service.app.images import image_code_values
 from service.app.integration import check_cost
 from service.app.requests import AliasingRequest, CaptureRequest, DisplayRequest, MosaicRequest, PatternRequest
 from service.app.retina import check_cone_count, mosaic
-from service.app.settings import get_settings
 from service.app.validation import validated
 from service.engine.errors import InputError
 from service.engine.limits import Limits
@@ -124,19 +123,7 @@ def _preflight(kind: str, request: Any, limits: Limits) -> tuple[dict, int]:
             n_sites = sensor.rows * sensor.columns
             check_cost(n_sites, req.sampling, limits, "sensor.rows", n_sites, None)
             cost = _samples(req.sampling, n_sites)
-            if req.scene.kind == "mitsuba":
-                # the 3-D checks of the synchronous path (optics, method, the scalar fallback's ray limit);
-                # Mitsuba is an optional heavy import: loaded only for 3-D scenes
-                from service.scenes3d.ray_scene import check_request  # noqa: PLC0415
-
-                get_settings()  # configures the 3-D scene layer (once per process)
-                check_request(req, n_sites)
-            elif req.camera is not None:
-                raise InputError(
-                    "camera",
-                    'camera is the pose in a 3-D scene (scene.kind "mitsuba"); a planar scene '
-                    "is placed by the optics' scene_distance_m",
-                )
+            check_scene_kind(req, n_sites)  # the synchronous path's 3-D and camera checks
     elif kind == "display":
         h, w = image_code_values(req.image, limits).shape[:2]
         s, margin = req.oversampling, req.margin_pixels
