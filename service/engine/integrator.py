@@ -505,6 +505,7 @@ def pooled_error(
     m: int,
     neighbour_sum: NeighbourSum | None = None,
     out: np.ndarray | None = None,
+    workers: int = 2,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Standard error and degrees of freedom of each photosite's mean from its running moments.
 
@@ -536,7 +537,8 @@ def pooled_error(
     set of ``benchmarks/bench_calibration.py``.  The floor s_i/N_i^{3/2} — the error of a linear integrand of
     the same sample spread under the best (N-strata, one-dimensional) stratification any sampler here reaches
     — keeps a photosite whose samples varied from ever reporting std_error 0.  Photosites with k_i < 2 get
-    NaN (no error estimate).  See :func:`integrate_function` for why and the references.
+    NaN (no error estimate).  See :func:`integrate_function` for why and the references.  A grid's row blocks
+    are processed on ``workers`` threads (the same bits with any number).
     """
     C = 1 if mean.ndim == 1 else mean.shape[1]
     count = mean.shape[0]
@@ -553,12 +555,25 @@ def pooled_error(
         # so every temporary is block-sized and stays in cache
         se = np.empty_like(m2) if out is None else out  # ``out``: a spare buffer of m2's shape
         dof = np.empty_like(m2)
-        for halo, inner, local in _blocks_of(neighbour_sum, count):
+
+        def block(item: tuple[slice, slice, NeighbourSum]) -> None:
+            halo, inner, local = item
             kb = kk if isinstance(kk, float) else kk[halo]
             sb, db = _error_block(m2[halo], None if ssw is None else ssw[halo], kb, m, local, mean[halo])
             dst = slice(halo.start + inner.start, halo.start + inner.stop)
             se[dst] = sb[inner]
             dof[dst] = db[inner]
+
+        # blocks read only the inputs and write disjoint rows of the outputs, so they run on ``workers`` threads
+        # (numpy and the compiled similarity pass release the GIL) with the same bits as one after another
+        items = list(_blocks_of(neighbour_sum, count))
+        if workers > 1 and len(items) > 1:
+            with ThreadPoolExecutor(max_workers=min(workers, len(items))) as pool:
+                for _ in pool.map(block, items):
+                    pass
+        else:
+            for item in items:
+                block(item)
     if np.any(np.asarray(kk) < 2):
         bad = np.broadcast_to(np.asarray(kk) < 2, se.shape)
         se[bad] = np.nan

@@ -39,7 +39,7 @@ GRID_RADIUS = 2  # 5 × 5
 POINT_NEIGHBOURS = 19  # the site and two hexagonal rings
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _similarity_grid(
     s2: np.ndarray,
     inv: np.ndarray,
