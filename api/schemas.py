@@ -57,9 +57,13 @@ class CaptureResponse(BaseModel):
     shape: list[int] = Field(description="[rows, columns]")
     quantity: str
     units: str
-    mean: list[list[float]] | None = Field(None, description="rows (top first) of the estimate, in `units` (CCD)")
-    std_error: list[list[float | None]] | None = Field(
-        None, description="standard error of `mean`, same units; null where unknown (CCD)"
+    mean: list[list[float]] | list[list[list[float]]] | None = Field(
+        None,
+        description="rows (top first) of the estimate, in `units` (CCD); each entry a list of 3 colour "
+        "components for `output_quantity` rendered",
+    )
+    std_error: list[list[float | None]] | list[list[list[float | None]]] | None = Field(
+        None, description="standard error of `mean`, same shape and units; null where unknown (CCD)"
     )
     cones: dict | None = Field(None, description="retina: x_m, y_m, type, aperture_diameter_m, excitation, std_error")
     plan: PlanModel

@@ -125,10 +125,18 @@ _CHILD = textwrap.dedent(
 def test_large_capture_to_exr_stays_within_its_memory_bound(side, spp, bound_mib):
     """8192² × 4 spp and 16384² × 1 spp captured and written to OpenEXR (strip by strip to a temporary file, as
     the HTTP route does) in a fresh process: peak resident set under 1.5 GiB and 3 GiB (the float64 result
-    alone would be 1.5 GiB and 6 GiB)."""
-    out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(side), str(spp)], cwd=ROOT, capture_output=True, text=True, timeout=900
-    )
+    alone would be 1.5 GiB and 6 GiB).  A 64² capture of the same request runs first in its own process, so
+    that numba's on-disk cache holds every kernel of this path: the bound is the capture's, not the one-time JIT
+    compilation's (a cold cache adds a few hundred MiB of LLVM; the Docker image compiles at build time)."""
+
+    def child(n: int, spp: int) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-c", _CHILD, str(n), str(spp)], cwd=ROOT, capture_output=True, text=True, timeout=900
+        )
+
+    warm = child(64, spp)
+    assert warm.returncode == 0, warm.stderr[-2000:]
+    out = child(side, spp)
     assert out.returncode == 0, out.stderr[-2000:]
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["bytes"] > 2 * side * side  # the mean at least: float32 Monte Carlo noise barely compresses

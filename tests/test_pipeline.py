@@ -275,3 +275,18 @@ def test_colorchecker_measured_on_a_rendered_capture_of_the_chart_scene():
     assert r.status_code == 422 and r.json()["detail"][0]["field"] == "capture"
     r = c.post("/v1/analysis/color_checker", json={"capture": tiny, "sensor": {"preset": "imx363"}})
     assert r.status_code == 422
+
+
+def test_rendered_json_is_the_documented_capture_response():
+    """A rendered capture's JSON (rows × columns × 3 colour components) validates against the response schema
+    the OpenAPI document publishes for POST /v1/captures (a mismatch Schemathesis found)."""
+    from api.schemas import CaptureResponse
+
+    c = TestClient(create_app())
+    req = {"sensor": {"kind": "ccd", "rows": 4, "columns": 6}, "scene": {"kind": "grating"}}
+    for quantity, depth in (("rendered", 3), ("filtered_radiance", 2)):
+        r = c.post("/v1/captures", json={**req, "output_quantity": quantity})
+        assert r.status_code == 200, r.text
+        body = r.json()
+        assert np.asarray(body["mean"]).ndim == depth
+        CaptureResponse.model_validate(body)
