@@ -185,7 +185,8 @@ def integrate_plan_area_banded(
         mean_b += spare
         k = np.broadcast_to(np.int64(R), (stop - start,))
         ns = None if neighbour_sum is None else _BandSum(neighbour_sum, r0, r1, start)
-        mean_b, se_b, dof_b = pooled_error(mean_b, m2_b, ssw_b, k, m, ns, out=spare)
+        # one thread per band: a second thread's block temporaries would cost the memory bound its margin
+        mean_b, se_b, dof_b = pooled_error(mean_b, m2_b, ssw_b, k, m, ns, out=spare, workers=1)
         del m2_b, ssw_b
         loc = slice(r0 * cols - start, r1 * cols - start)
         dst = slice(r0 * cols, r1 * cols)
