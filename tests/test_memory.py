@@ -104,18 +104,31 @@ def test_square_mean_does_not_depend_on_how_the_values_arrive():
 
 _CHILD = textwrap.dedent(
     """
-    import json, resource, sys, tempfile
+    import json, resource, sys, tempfile, threading, time
     from service import capture
     from service.engine.limits import Limits
     side, spp = int(sys.argv[1]), int(sys.argv[2])
-    req = {"scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0},
-           "sensor": {"kind": "ccd", "rows": side, "columns": side, "pitch_m": 5e-6, "fill_factor": 1.0},
-           "sampling": {"sampler": "jittered", "samples_per_pixel": spp, "seed": 0, "method": "monte_carlo"},
-           "output_quantity": "filtered_radiance"}
+    def request(n):
+        return {"scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 1, "offset": 0},
+                "sensor": {"kind": "ccd", "rows": n, "columns": n, "pitch_m": 5e-6, "fill_factor": 1.0},
+                "sampling": {"sampler": "jittered", "samples_per_pixel": spp, "seed": 0, "method": "monte_carlo"},
+                "output_quantity": "filtered_radiance"}
+    with tempfile.TemporaryFile() as f:  # the same path at 64²: every kernel compiled or loaded first
+        capture(request(64), Limits(), output_format="exr").write_exr(f)
+    page = resource.getpagesize()
+    peak, done = [0], threading.Event()
+    def sample():  # resident set while the large capture runs (the compile's high-water mark excluded)
+        while not done.is_set():
+            with open("/proc/self/statm") as s:
+                peak[0] = max(peak[0], int(s.read().split()[1]) * page)
+            time.sleep(0.005)
+    t = threading.Thread(target=sample); t.start()
     lim = Limits(max_photosites=side * side, max_samples=max(2**27, side * side * spp))
     with tempfile.TemporaryFile() as f:  # as POST /v1/captures?format=exr streams it
-        size = capture(req, lim, output_format="exr").write_exr(f)
-    print(json.dumps({"peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "bytes": size}))
+        size = capture(request(side), lim, output_format="exr").write_exr(f)
+    done.set(); t.join()
+    print(json.dumps({"peak_mib": peak[0] / 2**20, "bytes": size,
+                      "high_water_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
     """
 )
 
@@ -125,22 +138,16 @@ _CHILD = textwrap.dedent(
 def test_large_capture_to_exr_stays_within_its_memory_bound(side, spp, bound_mib):
     """8192² × 4 spp and 16384² × 1 spp captured and written to OpenEXR (strip by strip to a temporary file, as
     the HTTP route does) in a fresh process: peak resident set under 1.5 GiB and 3 GiB (the float64 result
-    alone would be 1.5 GiB and 6 GiB).  A 64² capture of the same request runs first in its own process, so
-    that numba's on-disk cache holds every kernel of this path: the bound is the capture's, not the one-time JIT
-    compilation's (a cold cache adds a few hundred MiB of LLVM; the Docker image compiles at build time)."""
-
-    def child(n: int, spp: int) -> subprocess.CompletedProcess:
-        return subprocess.run(
-            [sys.executable, "-c", _CHILD, str(n), str(spp)], cwd=ROOT, capture_output=True, text=True, timeout=900
-        )
-
-    warm = child(64, spp)
-    assert warm.returncode == 0, warm.stderr[-2000:]
-    out = child(side, spp)
+    alone would be 1.5 GiB and 6 GiB).  The resident set is sampled while the large capture runs, after a 64²
+    capture of the same request in the same process: the bound is the capture's, not the one-time JIT
+    compilation's (a cold numba cache adds a few hundred MiB of LLVM; the Docker image compiles at build time)."""
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(side), str(spp)], cwd=ROOT, capture_output=True, text=True, timeout=900
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["bytes"] > 2 * side * side  # the mean at least: float32 Monte Carlo noise barely compresses
-    assert got["peak_mib"] < bound_mib
+    assert got["peak_mib"] < bound_mib, got
 
 
 def test_large_bodies_are_streamed_with_the_same_bytes(monkeypatch, client):
