@@ -14,13 +14,26 @@ but whose means differ gets the rule-of-three bound; means and PNGs unchanged.
 
 Re-pinned ccd_zone_plate, ccd_edge_dn, retina and display_crt (similarity-weighted pooling): std_error and the plan's
 error_model text and degrees of freedom only (JSON and EXR) — neighbours whose sample variance exceeds the
-photosite's own upper bound count less; means and PNGs unchanged."""
+photosite's own upper bound count less; means and PNGs unchanged.
+
+The JSON is pinned with every number rounded to float32 (the EXR's precision) before it is hashed, and the EXR by its
+channels' exact float32 pixels with its header's numbers (its ``plan`` and ``request`` JSON, ``estimated_rmse``) rounded
+the same way; the PNG bytes are pinned exactly.  Float64 values differ in their last bits between machines: on an AMD EPYC
+without AVX-512 (numpy's dispatch X86_V3, OpenBLAS's Haswell kernels) the JSON and EXR bytes of display_crt and retina differed
+from those pinned on an AVX-512 machine (the EXR in the float64 plan of its header), and the JSON was the same with numpy's
+AVX2 paths disabled (``NPY_DISABLE_CPU_FEATURES=X86_V3``), so the last bits come from CPU-specific kernels below
+numpy's ufuncs (BLAS, the compiled kernels' instruction selection).  A float64 change of a few ulps moves a float32
+rounding with probability about 2⁻²⁹ per value; a change of the physics moves far more."""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+import tempfile
 
+import numpy as np
+import OpenEXR
 import pytest
 
 from service import capture, display
@@ -71,26 +84,66 @@ REQUESTS = {
 
 PINNED = {
     "ccd_zone_plate": {
-        "json": "1b6593a5ba3e47cef19a2d444a93fd524f9409cf94cfadaac8b060f409e62ae4",
-        "exr": "026eea0bb22142947a511c7b7fc16a8ca595433d20f18f155bd59ca2262b0e18",
+        "json": "5eaec9b0d477863abb6c0d8b3268efb121be6072a3c29365cbdd412c2a2c4fb4",
+        "exr": "bd85b307b3522efefcaa8dc5a48f1d7658d59f5e9421896878384158228e1132",
         "png": "0a0c90f9632cd9955def9a9608028d8850f282f16ab03db69d822dba1e8b5c2a",
     },
     "ccd_edge_dn": {
-        "json": "2201d420752c1cd6a04820723aa364471cc0c7767b836d9ba2fb590eea05c230",
-        "exr": "ddfed7bbd4876bd8a9b9ea67b734431aa24a3f107437c86f2816405aa4c619d7",
+        "json": "d34a91ee6091b0b81989bacd98663a9f106af7a24a3eb647ad3d19f7bdfcb6c9",
+        "exr": "7b7fd58876427c684dcc4f12222ca92ea9d6ddff04fb52d2b8112c0473b43a45",
         "png": "0c8edd72f1eca2ca66e7b8cf5c1f9ea5c84088fe6f05694404f3326183478cb0",
     },
     "retina": {
-        "json": "291c9166bdd0d3d831e7db230ca3ec8d308af9e49b501f5be4d67aedae51824c",
-        "exr": "35414139694d3d9f23c120351d4a5fd841710e975ec03ac397c7bce68759e602",
+        "json": "8c74c08efc91fba55e9366d9bcad19e888835d931936f8dcf6b2e19f9b339b5c",
+        "exr": "222adf8e1313da0814a12cae767848b8b0113835bd1514faf88f1c8a2e49f017",
         "png": "682b1f06498edafd184a4c524feb7ddef4bfac86fa9d445d1048afcaf0218187",
     },
     "display_crt": {
-        "json": "bd007d3e11c86421ccc30db50a0ffea785a86c6891e71ae59daa7faeda15451c",
-        "exr": "f070b556695f9cdc7df6d1a2c6a456f8121b372468cd21eb2e588cdc074ef4b1",
+        "json": "906db7e7085258ff154fb6275ba41a1f44c19310798375e91c0a224dbe182634",
+        "exr": "77ed7d69489231d9ada3d64fe7639b25aea07ffde6c774b4cdf1ead5f0f4f7a8",
         "png": "27b003cfc21b88e9e1811eb0557c083aacd53062a459560e821b13763ff19236",
     },
 }
+
+
+def _float32(value):
+    """``value`` (parsed JSON) with every float rounded to float32 (see the module docstring)."""
+    if isinstance(value, float):
+        return float(np.float32(value))
+    if isinstance(value, list):
+        return [_float32(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _float32(v) for k, v in value.items()}
+    return value
+
+
+def _exr_digest(data: bytes) -> str:
+    """SHA-256 of an OpenEXR file's channels (name, type and exact pixel bytes) and header (numbers, and the
+    numbers of JSON-valued strings, rounded to float32)."""
+    fd, path = tempfile.mkstemp(suffix=".exr")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        with OpenEXR.File(path) as exr:
+            header, channels = exr.header(), exr.channels()
+            h = hashlib.sha256()
+            for key in sorted(header):
+                value = header[key]
+                if isinstance(value, str):
+                    try:
+                        value = json.dumps(_float32(json.loads(value)), separators=(",", ":"))
+                    except ValueError:
+                        pass
+                elif isinstance(value, float):
+                    value = float(np.float32(value))
+                h.update(f"{key}={value}\n".encode())
+            for name in sorted(channels):
+                pixels = np.ascontiguousarray(channels[name].pixels)
+                h.update(f"{name}:{pixels.dtype.str}:{pixels.shape}\n".encode())
+                h.update(pixels.tobytes())
+            return h.hexdigest()
+    finally:
+        os.unlink(path)
 
 
 @pytest.mark.parametrize("name", sorted(REQUESTS))
@@ -101,8 +154,8 @@ def test_seeded_outputs_keep_their_bytes(name):
     body.pop("timing_s")
     body.pop("timings_s")
     got = {
-        "json": hashlib.sha256(json.dumps(body, separators=(",", ":")).encode()).hexdigest(),
-        "exr": hashlib.sha256(encode(result, "exr")).hexdigest(),
+        "json": hashlib.sha256(json.dumps(_float32(body), separators=(",", ":")).encode()).hexdigest(),
+        "exr": _exr_digest(encode(result, "exr")),
         "png": hashlib.sha256(encode(result, "png")).hexdigest(),
     }
     assert got == PINNED[name]
