@@ -267,6 +267,64 @@ def test_sweep_expands_runs_and_tabulates(make_jobs_app, assert_problem):
     assert client.get(f"/v1/jobs/{done['children'][0]['id']}").status_code == 404
 
 
+def test_small_sweep_children_run_in_batches_with_their_own_bytes(make_jobs_app):
+    """Small children share Dask tasks (a batch each, docs/jobs.md), yet each has its own record, summary and
+    result, byte-identical to the synchronous endpoint's, and a display sweep batches the same way."""
+    client, _ = make_jobs_app()
+    pitches = [3e-6 + 2e-7 * i for i in range(12)]
+    r = client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE, "sweep": {"sensor.pitch_m": pitches}})
+    done = wait_for(client, r.json()["id"])
+    assert done["state"] == "succeeded" and done["progress"]["children"]["succeeded"] == 12, done
+    views = [client.get(f"/v1/jobs/{c['id']}").json() for c in done["children"]]
+    batch_sizes = [v["progress"].get("batch_jobs", 1) for v in views]
+    assert max(batch_sizes) > 1, batch_sizes  # 12 children on 2 workers: 4 batches of 3
+    assert len({v["result"]["sha256"] for v in views}) == 12  # one result each
+    for v in views[:: max(1, len(views) // 4)]:
+        one = capture(pitch_m=v["parameters"]["sensor.pitch_m"])
+        assert client.get(f"/v1/jobs/{v['id']}/result?format=exr").content == client.post(
+            "/v1/captures?format=exr", json=one
+        ).content
+        sync = client.post("/v1/captures", json=one).json()
+        assert without_timing(client.get(f"/v1/jobs/{v['id']}/result?format=json").json()) == without_timing(sync)
+    r = client.post(
+        "/v1/jobs", json={"kind": "display", "request": DISPLAY, "sweep": {"oversampling": [2, 3, 4, 5, 6]}}
+    )
+    done = wait_for(client, r.json()["id"])
+    assert done["state"] == "succeeded", done
+    for c in done["children"]:
+        one = dict(DISPLAY, oversampling=c["parameters"]["oversampling"])
+        sync = client.post("/v1/displays?format=exr", json=one).content
+        assert client.get(f"/v1/jobs/{c['id']}/result?format=exr").content == sync
+
+
+def test_cancelling_a_sweep_stops_its_running_batch(make_jobs_app):
+    """DELETE of a sweep whose small children are running in a batch: every child ends cancelled or
+    succeeded (none left running), the parent is cancelled, and the restarted worker runs the next job."""
+    client, _ = make_jobs_app()
+    body = capture(rows=256, columns=256)  # 2^20 samples: a small child, some 50 ms
+    pitches = [3e-6 + 1e-7 * i for i in range(16)]
+    parent = client.post("/v1/jobs", json={"kind": "capture", "request": body, "sweep": {"sensor.pitch_m": pitches}})
+    parent = parent.json()
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        view = client.get(f"/v1/jobs/{parent['id']}").json()
+        if view["progress"]["children"]["running"] > 1:
+            break
+        time.sleep(0.005)
+    assert view["progress"]["children"]["running"] > 1, view  # a batch is running
+    r = client.delete(f"/v1/jobs/{parent['id']}")
+    assert r.status_code == 202
+    done = wait_for(client, parent["id"], timeout_s=60)
+    assert done["state"] == "cancelled", done
+    states = [c["state"] for c in done["children"]]
+    assert set(states) <= {"cancelled", "succeeded"} and "cancelled" in states, states
+    for c in done["children"]:
+        if c["state"] == "cancelled":
+            assert client.get(f"/v1/jobs/{c['id']}/result").status_code == 409
+    after = client.post("/v1/jobs", json={"kind": "capture", "request": CAPTURE}).json()
+    assert wait_for(client, after["id"], timeout_s=60)["state"] == "succeeded"
+
+
 def test_full_queue_is_503_with_retry_after(make_jobs_app, assert_problem):
     client, _ = make_jobs_app(max_running_jobs=1, max_queued_jobs=1)
     sub = {"kind": "capture", "request": SLOW_CAPTURE, "reuse": False}

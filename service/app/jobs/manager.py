@@ -24,6 +24,7 @@ import threading
 import time
 import uuid
 from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,7 +32,7 @@ from service.app.integration import integrator_override
 from service.app.jobs.errors import JobNotFound, ResultUnavailable, ServiceBusy
 from service.app.jobs.kinds import KINDS, canonical_hash, encode_result, kind_of, preflight, run_kind
 from service.app.jobs.store import TERMINAL, JobRecord, JobStore, ResultLost, ResultStore
-from service.app.jobs.tasks import PROGRESS_TOPIC, error_body, pack_result, run_task
+from service.app.jobs.tasks import PROGRESS_TOPIC, error_body, pack_result, run_batch, run_task
 from service.app.jobs.tiles import Cancelled, CancelToken, TiledIntegrator
 from service.app.settings import Settings
 from service.engine.errors import InputError, LimitError
@@ -46,6 +47,15 @@ log = logging.getLogger("sensorium.jobs")
 MAX_ATTEMPTS = 3
 _SHUTDOWN = "service stopping"
 _DELETED = "cancelled by DELETE /v1/jobs/{id}"
+
+#: a sweep child of at most this many samples is small: small children of one sweep run in batches, one Dask
+#: task each (about 1 M samples: 10–30 ms of compute, against some 20 ms of a task's round trip and records)
+SMALL_JOB_SAMPLES = 1 << 20
+#: the most samples in one batch of small children (about 0.1–0.2 s on one core: a DELETE or a stop waits
+#: at most that long for the batch's worker, which is then restarted)
+BATCH_SAMPLES = 1 << 22
+#: a sweep's small children are split into about this many batches per Dask worker
+BATCHES_PER_WORKER = 2
 
 
 @dataclass
@@ -74,6 +84,9 @@ class JobService:
         self._parent_lock = threading.Lock()  # one sweep refresh at a time (see _refresh_parent)
         self._wake = threading.Condition(self._lock)
         self._queue: deque[str] = deque()
+        # queued small sweep children: id → (parent id, samples, most children per batch); see _take_batch
+        self._small: dict[str, tuple[str, int, int]] = {}
+        self._writer: ThreadPoolExecutor | None = None  # a batch's result files, written concurrently
         self._live: dict[str, _Live] = {}
         self._closing = False
         self._cluster: Any = None
@@ -288,7 +301,7 @@ class JobService:
             raise LimitError(
                 "sweep", f"{n} combinations exceed the limit of {self.settings.max_sweep_children} child jobs"
             )
-        children: list[tuple[dict, dict, str]] = []
+        children: list[tuple[dict, dict, str, int]] = []
         total = 0
         paths = list(sweep)
         for combo in itertools.product(*(sweep[p] for p in paths)):
@@ -303,7 +316,7 @@ class JobService:
                 exc.args = (f"{exc.field}: {exc.message}",)
                 raise
             total += cost
-            children.append((params, canonical, canonical_hash(kind, canonical)))
+            children.append((params, canonical, canonical_hash(kind, canonical), cost))
         if total > self.settings.max_sweep_samples:
             raise LimitError(
                 "sweep", f"the sweep's {total} samples exceed the limit of {self.settings.max_sweep_samples}"
@@ -317,19 +330,58 @@ class JobService:
             parent = self._new_record(kind, request, parent_hash, key)
             parent.sweep = {"parameters": sweep, "children": len(children)}
             recs = [parent]
-            for params, canonical, h in children:
+            small: dict[str, tuple[str, int, int]] = {}
+            for params, canonical, h, cost in children:
                 rec = self._new_record(kind, canonical, h, None, parent=parent.id)
                 rec.sweep = {"parameters": params}
                 if reuse:
                     self._reuse(rec)
                 recs.append(rec)
+                if rec.state == "queued" and self._batchable(rec, cost):
+                    small[rec.id] = (parent.id, cost, 0)
             queued = [r.id for r in recs[1:] if r.state == "queued"]
             self._check_queue(len(queued))
             self.store.insert_many(recs)
+            # BATCHES_PER_WORKER batches per worker: every worker busy, each with the next batch waiting
+            workers = self.workers or self.settings.dask_workers or os.cpu_count() or 1
+            cap = max(1, -(-len(small) // (BATCHES_PER_WORKER * workers)))
+            self._small.update({j: (p, c, cap) for j, (p, c, _) in small.items()})
             self._refresh_parent(parent.id)
             if queued:
                 self._enqueue(queued)
         return self.view(parent.id), True
+
+    def _batchable(self, rec: JobRecord, cost: int) -> bool:
+        """A small sweep child that may share a Dask task with its siblings: a capture or display of at most
+        :data:`SMALL_JOB_SAMPLES` samples, not a 3-D scene (whose cost is not in samples) and not tiled."""
+        return (
+            rec.kind in ("capture", "display")
+            and 0 < cost <= SMALL_JOB_SAMPLES
+            and (rec.request.get("scene") or {}).get("kind") != "mitsuba"
+            and not self._tileable(rec)
+        )
+
+    def _take_batch(self, head: str) -> list[str]:
+        """``head`` and, if it is a small sweep child, the queued small siblings that run with it (called with
+        the lock held): up to :data:`BATCH_SAMPLES` samples and :data:`BATCHES_PER_WORKER` batches of the
+        sweep's small children per worker (fixed when the sweep is submitted)."""
+        info = self._small.pop(head, None)
+        if info is None:
+            return [head]
+        parent, total, cap = info
+        siblings = [j for j in self._queue if self._small.get(j, ("",))[0] == parent]
+        batch = [head]
+        for j in siblings:
+            if len(batch) >= cap or total + self._small[j][1] > BATCH_SAMPLES:
+                break
+            batch.append(j)
+            total += self._small.pop(j)[1]
+        if len(batch) > 1:
+            taken = set(batch[1:])
+            rest = [j for j in self._queue if j not in taken]
+            self._queue.clear()
+            self._queue.extend(rest)
+        return batch
 
     def _refresh_parent(self, parent_id: str) -> None:
         """Derive a sweep's state, progress and summary table from its children and store them.  Serialised:
@@ -339,30 +391,27 @@ class JobService:
             self._refresh_parent_locked(parent_id)
 
     def _refresh_parent_locked(self, parent_id: str) -> None:
-        kids = self.store.children(parent_id, light=True)
-        if not kids:
+        tally, first_start, last_finish, running = self.store.children_tally(parent_id)
+        n = sum(tally.values())
+        if not n:
             return
-        states = [k.state for k in kids]
-        if all(s in TERMINAL for s in states):
-            state = (
-                "succeeded"
-                if all(s == "succeeded" for s in states)
-                else ("failed" if "failed" in states else "cancelled")
-            )
-        elif any(s != "queued" for s in states):
+        counts = {s: tally.get(s, 0) for s in ("queued", "running", "succeeded", "failed", "cancelled")}
+        terminal = sum(counts[s] for s in TERMINAL)
+        if terminal == n:
+            state = "succeeded" if counts["succeeded"] == n else ("failed" if counts["failed"] else "cancelled")
+        elif counts["queued"] < n:
             state = "running"
         else:
             state = "queued"
-        fractions = [1.0 if k.state in TERMINAL else self._progress(k).get("fraction", 0.0) for k in kids]
-        counts = {s: states.count(s) for s in ("queued", "running", "succeeded", "failed", "cancelled")}
-        started = [k.started_s for k in kids if k.started_s]
+        # terminal children count 1, queued 0, running ones their progress
+        done = terminal + sum(self._progress(k).get("fraction", 0.0) for k in running)
         changes: dict[str, Any] = {
             "state": state,
-            "progress": {"fraction": sum(fractions) / len(fractions), "children": counts},
-            "started_s": min(started) if started else None,
+            "progress": {"fraction": done / n, "children": counts},
+            "started_s": first_start,
         }
         if state in TERMINAL:
-            changes["finished_s"] = max(k.finished_s or 0.0 for k in kids)
+            changes["finished_s"] = last_finish or 0.0
         self.store.update(parent_id, **changes)
 
     # ------------------------------------------------------------------ running
@@ -373,25 +422,37 @@ class JobService:
                     self._wake.wait(1.0)
                 if self._closing:
                     return
-                job_id = self._queue.popleft()
-                token = CancelToken(deadline_s=time.monotonic() + self.settings.job_deadline_s)
-                token.deadline_reason = f"the job ran past job_deadline_s = {self.settings.job_deadline_s:g} s"
+                batch = self._take_batch(self._queue.popleft())
                 now = time.time()
-                rec = self.store.get(job_id)
-                if rec is None or not self.store.transition(
-                    job_id, ("queued",), state="running", started_s=now, attempts=rec.attempts + 1
-                ):
+                found = [r for r in self.store.get_many(batch) if r is not None]
+                start = {"state": "running", "started_s": now}
+                started = self.store.transition_many(
+                    [(r.id, ("queued",), {**start, "attempts": r.attempts + 1}) for r in found]
+                )
+                recs = [r for r, ok in zip(found, started, strict=True) if ok]
+                if not recs:
                     continue
-                self._live[job_id] = _Live(token=token, started=time.monotonic(), progress={"fraction": 0.0})
+                deadline = time.monotonic() + self.settings.job_deadline_s
+                lives = {}
+                for r in recs:
+                    token = CancelToken(deadline_s=deadline)
+                    token.deadline_reason = f"the job ran past job_deadline_s = {self.settings.job_deadline_s:g} s"
+                    lives[r.id] = self._live[r.id] = _Live(
+                        token=token, started=time.monotonic(), progress={"fraction": 0.0}
+                    )
             try:
-                self._execute(rec, self._live[job_id])
+                if len(recs) == 1:
+                    self._execute(recs[0], lives[recs[0].id])
+                else:
+                    self._execute_batch(recs, lives)
             except Exception:  # noqa: BLE001  (a runner must not die; the job is failed in _execute)
-                log.exception("job %s: unexpected error", job_id)
+                log.exception("jobs %s: unexpected error", ", ".join(r.id for r in recs))
             finally:
                 with self._lock:
-                    self._live.pop(job_id, None)
-                if rec.parent_id:
-                    self._refresh_parent(rec.parent_id)
+                    for r in recs:
+                        self._live.pop(r.id, None)
+                for parent in dict.fromkeys(r.parent_id for r in recs if r.parent_id):
+                    self._refresh_parent(parent)
                 self.apply_retention()
 
     def _execute(self, rec: JobRecord, live: _Live) -> None:
@@ -408,9 +469,7 @@ class JobService:
                 # re-queued at the next start (seeded requests give the same bytes)
                 self.store.transition(rec.id, ("running",), state="queued", progress={})
                 return
-            state = "cancelled" if c.reason == _DELETED else "failed"
-            err = {"error": state, "detail": [{"field": "job", "message": c.reason}], "status": 409}
-            self.store.transition(rec.id, ("running",), state=state, finished_s=time.time(), error=err)
+            self._cancelled(rec, c.reason)
             return
         except InputError as exc:
             self._fail(rec, error_body(exc))
@@ -421,16 +480,7 @@ class JobService:
                 return
             ident = uuid.uuid4().hex[:12]
             log.exception("job %s failed: internal error %s", rec.id, ident)
-            self._fail(
-                rec,
-                {
-                    "error": "internal_error",
-                    "detail": [
-                        {"field": "server", "message": f"internal error, logged as {ident} ({type(exc).__name__})"}
-                    ],
-                    "status": 500,
-                },
-            )
+            self._fail(rec, _internal_error(ident, type(exc).__name__))
             return
         if "error" in out:
             self._fail(rec, out["error"])
@@ -454,6 +504,105 @@ class JobService:
         )
         if not ok:  # cancelled or deleted meanwhile
             self._remove_file_if_unused(rec.id)
+
+    def _execute_batch(self, recs: list[JobRecord], lives: dict[str, _Live]) -> None:
+        """Run a batch of small sweep children as one Dask task (:func:`~service.app.jobs.tasks.run_batch`):
+        each keeps its own record, result, cancellation and deadline.  A child cancelled (or past its deadline)
+        while the batch runs is recorded so at once and its result discarded; once none is left the task is
+        cancelled and its worker restarted.  A stop queues them all again."""
+        t0 = time.monotonic()
+        pending = {r.id: r for r in recs}
+        if self._cluster is None:
+            for r in recs:
+                self._cancelled(r, self._cluster_error or "no Dask cluster")
+            return
+        items = [(r.kind, r.request, r.id) for r in recs]
+        fut = self._cluster.client.submit(run_batch, items, self.limits.model_dump(), pure=False)
+        done = threading.Event()
+        fut.add_done_callback(lambda _f: done.set())
+        try:
+            while not fut.done():
+                for job_id in list(pending):
+                    live = lives[job_id]
+                    try:
+                        live.token.check()
+                    except Cancelled as c:
+                        if c.reason == _SHUTDOWN:
+                            raise
+                        self._cancelled(pending.pop(job_id), c.reason)
+                        continue
+                    elapsed = time.monotonic() - live.started
+                    f = live.progress.get("fraction", 0.0)
+                    live.progress = {**live.progress, "elapsed_s": elapsed, "eta_s": 0.0 if f >= 1 else None}
+                if not pending:
+                    raise Cancelled(_DELETED)
+                done.wait(0.02)
+            outs = fut.result()
+        except Cancelled as c:
+            fut.cancel()
+            if c.reason == _SHUTDOWN:  # re-queued at the next start (seeded requests give the same bytes)
+                self.store.transition_many([(j, ("running",), {"state": "queued", "progress": {}}) for j in pending])
+            else:
+                threading.Thread(target=self._cluster.restart_worker_running, args=(fut,), daemon=True).start()
+            return
+        except Exception as exc:  # noqa: BLE001
+            if self._closing:
+                self.store.transition_many([(j, ("running",), {"state": "queued", "progress": {}}) for j in pending])
+                return
+            ident = uuid.uuid4().hex[:12]
+            log.exception("batch of %d jobs failed: internal error %s", len(pending), ident)
+            for r in pending.values():
+                self._fail(r, _internal_error(ident, type(exc).__name__))
+            return
+        succeeded: list[tuple[JobRecord, dict]] = []
+        for r, out in zip(recs, outs, strict=True):
+            if r.id not in pending:
+                continue
+            if "internal" in out:
+                ident = uuid.uuid4().hex[:12]
+                log.error("job %s failed: internal error %s: %s: %s", r.id, ident, out["internal"], out["message"])
+                self._fail(r, _internal_error(ident, out["internal"]))
+            elif "error" in out:
+                self._fail(r, out["error"])
+            else:
+                succeeded.append((r, out))
+        if self._writer is None:
+            self._writer = ThreadPoolExecutor(max_workers=4, thread_name_prefix="sensorium-result-write")
+        # fsync waits on the disk, not the CPU: the files of a batch are written concurrently
+        written = list(self._writer.map(lambda ro: self.results.write(ro[0].id, ro[1]["data"]), succeeded))
+        elapsed = time.monotonic() - t0
+        now = time.time()
+        changes = []
+        for (r, out), (sha, nbytes) in zip(succeeded, written, strict=True):
+            progress = {**lives[r.id].progress, "fraction": 1.0, "elapsed_s": elapsed, "eta_s": 0.0}
+            progress["batch_jobs"] = len(recs)
+            changes.append(
+                (
+                    r.id,
+                    ("running",),
+                    {
+                        "state": "succeeded",
+                        "finished_s": now,
+                        "progress": progress,
+                        "plan": out.get("plan"),
+                        "timings": {**(out.get("timings") or {}), "job_s": elapsed},
+                        "summary": out.get("summary"),
+                        "result_file": r.id,
+                        "result_sha256": sha,
+                        "result_bytes": nbytes,
+                        "result_status": "stored",
+                    },
+                )
+            )
+        for (r, _), ok in zip(succeeded, self.store.transition_many(changes), strict=True):
+            if not ok:  # cancelled or deleted meanwhile
+                self._remove_file_if_unused(r.id)
+
+    def _cancelled(self, rec: JobRecord, reason: str) -> None:
+        """Record ``rec`` (running) as cancelled (by a DELETE) or failed (a deadline, no cluster)."""
+        state = "cancelled" if reason == _DELETED else "failed"
+        err = {"error": state, "detail": [{"field": "job", "message": reason}], "status": 409}
+        self.store.transition(rec.id, ("running",), state=state, finished_s=time.time(), error=err)
 
     def _fail(self, rec: JobRecord, err: dict) -> None:
         self.store.transition(rec.id, ("running",), state="failed", finished_s=time.time(), error=err)
@@ -656,6 +805,7 @@ class JobService:
                 err = {"error": "cancelled", "detail": [{"field": "job", "message": _DELETED}], "status": 409}
                 if self.store.transition(t.id, ("queued",), state="cancelled", finished_s=time.time(), error=err):
                     with self._lock:
+                        self._small.pop(t.id, None)
                         if t.id in self._queue:
                             self._queue.remove(t.id)
             live = self._live.get(t.id)
@@ -698,6 +848,8 @@ class JobService:
         for rec in self.store.finished_before(time.time() - self.settings.retention_age_s):
             self._delete(rec)
             deleted += 1
+        if self.store.stored_bytes() <= self.settings.retention_max_bytes:
+            return {"deleted": deleted, "evicted": evicted}  # the usual case: one aggregate query, no rows read
         stored = self.store.stored_results()
         sizes: dict[str, int] = {}
         for r in stored:
@@ -745,6 +897,8 @@ class JobService:
             t.join(max(0.0, end - time.monotonic()))
         for job_id in list(self._live):
             self.store.transition(job_id, ("running",), state="queued", progress={})
+        if self._writer is not None:
+            self._writer.shutdown(wait=False)
         if self._cluster is not None:
             try:
                 self._cluster.close()
@@ -760,6 +914,15 @@ def _tiles_per_range(tiles: int, workers: int, tile: int) -> int:
     """Tiles per range of a tiled job: about 8 ranges per worker (few tasks: little per-task overhead, yet
     balanced and cancellable within a range), each of at most :data:`RANGE_PHOTOSITES` photosites."""
     return max(1, min(-(-tiles // (8 * workers)), RANGE_PHOTOSITES // max(1, tile)))
+
+
+def _internal_error(ident: str, exc_type: str) -> dict:
+    """The error body of a job that failed by an internal error logged as ``ident``."""
+    return {
+        "error": "internal_error",
+        "detail": [{"field": "server", "message": f"internal error, logged as {ident} ({exc_type})"}],
+        "status": 500,
+    }
 
 
 def _set_path(request: dict, path: str, value: Any) -> None:

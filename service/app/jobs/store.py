@@ -19,6 +19,7 @@ import hashlib
 import json
 import os
 import sqlite3
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -126,6 +127,7 @@ class JobStore:
 
     def __init__(self, path: str) -> None:
         self.path = path
+        self._local = threading.local()
         os.makedirs(os.path.dirname(os.path.abspath(path)), mode=0o700, exist_ok=True)
         with self._connect() as db:
             db.execute("PRAGMA journal_mode=WAL")
@@ -137,14 +139,21 @@ class JobStore:
 
     @contextlib.contextmanager
     def _connect(self) -> Iterator[sqlite3.Connection]:
-        db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-        db.row_factory = sqlite3.Row
-        db.execute("PRAGMA synchronous=NORMAL")
-        db.execute("PRAGMA busy_timeout=30000")
+        """This thread's connection (opened on its first call and kept: opening one and setting its pragmas
+        cost more than most of the statements run on it), in autocommit mode; a transaction a failed call left
+        open is rolled back."""
+        db = getattr(self._local, "db", None)
+        if db is None:
+            db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+            db.row_factory = sqlite3.Row
+            db.execute("PRAGMA synchronous=NORMAL")
+            db.execute("PRAGMA busy_timeout=30000")
+            self._local.db = db
         try:
             yield db
         finally:
-            db.close()
+            if db.in_transaction:
+                db.rollback()
 
     @staticmethod
     def migrate(db: sqlite3.Connection) -> int:
@@ -214,6 +223,27 @@ class JobStore:
             )
             return cur.rowcount > 0
 
+    def transition_many(self, items: list[tuple[str, tuple[str, ...], dict[str, Any]]]) -> list[bool]:
+        """Several :meth:`transition` calls ``(job_id, from_states, changes)`` in one transaction (a batch of
+        sweep children starting or finishing together); True for each job that was in one of its states."""
+        done: list[bool] = []
+        with self._connect() as db:
+            db.execute("BEGIN IMMEDIATE")
+            try:
+                for job_id, from_states, changes in items:
+                    sets = ", ".join(f"{k} = ?" for k in changes)
+                    vals = [json.dumps(v) if k in _JSON_FIELDS and v is not None else v for k, v in changes.items()]
+                    marks = ", ".join("?" for _ in from_states)
+                    cur = db.execute(
+                        f"UPDATE jobs SET {sets} WHERE id = ? AND state IN ({marks})", (*vals, job_id, *from_states)
+                    )
+                    done.append(cur.rowcount > 0)
+                db.execute("COMMIT")
+            except BaseException:
+                db.execute("ROLLBACK")
+                raise
+        return done
+
     def delete(self, job_id: str) -> None:
         with self._connect() as db:
             db.execute("DELETE FROM jobs WHERE id = ? OR parent_id = ?", (job_id, job_id))
@@ -223,6 +253,14 @@ class JobStore:
         with self._connect() as db:
             row = db.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
         return None if row is None else JobRecord.from_row(row)
+
+    def get_many(self, job_ids: list[str]) -> list[JobRecord | None]:
+        """The records of ``job_ids``, in that order (None where there is none)."""
+        marks = ", ".join("?" for _ in job_ids)
+        with self._connect() as db:
+            rows = db.execute(f"SELECT * FROM jobs WHERE id IN ({marks})", tuple(job_ids)).fetchall()
+        found = {r["id"]: JobRecord.from_row(r) for r in rows}
+        return [found.get(j) for j in job_ids]
 
     def by_idempotency_key(self, key: str) -> JobRecord | None:
         with self._connect() as db:
@@ -262,6 +300,28 @@ class JobStore:
             rows = db.execute(f"SELECT {cols} FROM jobs WHERE parent_id = ? ORDER BY seq", (parent_id,)).fetchall()
         return [JobRecord.from_row(r) for r in rows]
 
+    def children_tally(self, parent_id: str) -> tuple[dict[str, int], float | None, float | None, list[JobRecord]]:
+        """A sweep's children summed in SQLite: counts by state, the earliest start, the latest finish, and the
+        running children (light records: their progress); what a parent's refresh needs, without reading and
+        decoding every child."""
+        with self._connect() as db:
+            rows = db.execute(
+                "SELECT state, COUNT(*), MIN(started_s), MAX(finished_s) FROM jobs WHERE parent_id = ? GROUP BY state",
+                (parent_id,),
+            ).fetchall()
+            running = db.execute(
+                f"SELECT {_LIGHT} FROM jobs WHERE parent_id = ? AND state = 'running' ORDER BY seq", (parent_id,)
+            ).fetchall()
+        counts = {r[0]: int(r[1]) for r in rows}
+        starts = [r[2] for r in rows if r[2] is not None]
+        ends = [r[3] for r in rows if r[3] is not None]
+        return (
+            counts,
+            min(starts) if starts else None,
+            max(ends) if ends else None,
+            [JobRecord.from_row(r) for r in running],
+        )
+
     def count(self, state: str) -> int:
         with self._connect() as db:
             return int(db.execute("SELECT COUNT(*) FROM jobs WHERE state = ?", (state,)).fetchone()[0])
@@ -279,6 +339,15 @@ class JobStore:
                 f"SELECT {_LIGHT} FROM jobs WHERE result_status = 'stored' ORDER BY finished_s, seq", ()
             ).fetchall()
         return [JobRecord.from_row(r) for r in rows]
+
+    def stored_bytes(self) -> int:
+        """Bytes of the stored result files (a file shared by reuse counted once), summed in SQLite."""
+        with self._connect() as db:
+            row = db.execute(
+                "SELECT COALESCE(SUM(b), 0) FROM (SELECT MAX(COALESCE(result_bytes, 0)) AS b FROM jobs "
+                "WHERE result_status = 'stored' AND result_file IS NOT NULL GROUP BY result_file)"
+            ).fetchone()
+        return int(row[0])
 
     def finished_before(self, t_s: float) -> list[JobRecord]:
         """Finished top-level jobs older than ``t_s`` (light: without request, plan, timings)."""

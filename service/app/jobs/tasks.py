@@ -27,6 +27,7 @@ __all__ = [
     "error_body",
     "pack_result",
     "range_task",
+    "run_batch",
     "run_task",
     "warm_worker",
 ]
@@ -109,6 +110,26 @@ def run_task(kind: str, request: dict, limits: dict, job_id: str | None = None) 
         return {"error": error_body(exc)}
     out = pack_result(kind, result)
     out["worker_s"] = time.perf_counter() - t0
+    return out
+
+
+def run_batch(items: list[tuple[str, dict, str]], limits: dict) -> list[dict]:
+    """Run several small jobs ``(kind, request, job_id)`` one after the other on this worker, in one Dask
+    task (a sweep's small children: the per-task round trip and bookkeeping would cost more than their
+    compute), each exactly as :func:`run_task` runs it — the same bytes.  One output per job, in order: what
+    :func:`run_task` returns, or ``{"internal": exception type name}`` where a job raised; each job's end is
+    published as its progress event (fraction 1) as it happens."""
+    out: list[dict] = []
+    for kind, request, job_id in items:
+        try:
+            one = run_task(kind, request, limits)
+        except Exception as exc:  # noqa: BLE001  (one child's failure must not lose its siblings' results)
+            one = {"internal": type(exc).__name__, "message": str(exc)[:500]}
+        out.append(one)
+        try:
+            get_worker().log_event(PROGRESS_TOPIC, {"job": job_id, "fraction": 1.0})
+        except ValueError:  # not on a worker
+            pass
     return out
 
 
