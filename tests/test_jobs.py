@@ -281,9 +281,10 @@ def test_small_sweep_children_run_in_batches_with_their_own_bytes(make_jobs_app)
     assert len({v["result"]["sha256"] for v in views}) == 12  # one result each
     for v in views[:: max(1, len(views) // 4)]:
         one = capture(pitch_m=v["parameters"]["sensor.pitch_m"])
-        assert client.get(f"/v1/jobs/{v['id']}/result?format=exr").content == client.post(
-            "/v1/captures?format=exr", json=one
-        ).content
+        assert (
+            client.get(f"/v1/jobs/{v['id']}/result?format=exr").content
+            == client.post("/v1/captures?format=exr", json=one).content
+        )
         sync = client.post("/v1/captures", json=one).json()
         assert without_timing(client.get(f"/v1/jobs/{v['id']}/result?format=json").json()) == without_timing(sync)
     r = client.post(
