@@ -60,6 +60,7 @@ __all__ = [
     "integrate_function",
     "integrate_tiles",
     "pooled_error",
+    "pooled_error_rows",
     "replicates_per_step",
     "tile_photosites",
 ]
@@ -579,6 +580,46 @@ def pooled_error(
         se[bad] = np.nan
         dof[bad] = np.nan
     return mean, se, dof
+
+
+def pooled_error_rows(
+    mean: np.ndarray,
+    m2: np.ndarray,
+    ssw: np.ndarray | None,
+    k: int,
+    m: int,
+    grid: GridNeighbourSum,
+    row0: int,
+    row1: int,
+    first_row: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(std_error, dof) of grid rows ``row0`` .. ``row1 − 1`` alone, exactly as :func:`pooled_error` forms them
+    for the whole grid (the same blocks, the same bits), from moments that cover grid rows ``first_row`` on —
+    at least the halo those rows' neighbourhoods need (``grid.radius · rows period`` rows either side, within
+    the grid).  ``row0`` and ``row1`` fall on the grid's row blocks (multiples of ``grid.block_rows``, or the
+    last row); every photosite has ``k`` replicates (one round).  For splitting the error model over machines
+    (a job's bands, :mod:`service.app.jobs.cluster`)."""
+    cols = grid.columns
+    base = first_row * cols
+    C = 1 if mean.ndim == 1 else mean.shape[1]
+    shape = ((row1 - row0) * cols,) if C == 1 else ((row1 - row0) * cols, C)
+    se, dof = np.empty(shape), np.empty(shape)
+    kk = float(k)
+    for halo, inner, local in grid.blocks(grid.rows * cols):
+        dst = slice(halo.start + inner.start, halo.start + inner.stop)
+        if dst.start < row0 * cols or dst.stop > row1 * cols:
+            continue
+        lh = slice(halo.start - base, halo.stop - base)
+        if lh.start < 0 or lh.stop > len(m2):
+            raise ValueError(f"the moments (from grid row {first_row}) do not cover the halo of rows {row0}..{row1}")
+        sb, db = _error_block(m2[lh], None if ssw is None else ssw[lh], kk, m, local, mean[lh])
+        out = slice(dst.start - row0 * cols, dst.stop - row0 * cols)
+        se[out] = sb[inner]
+        dof[out] = db[inner]
+    if kk < 2:
+        se[:] = np.nan
+        dof[:] = np.nan
+    return se, dof
 
 
 def _blocks_of(neighbour_sum: NeighbourSum, count: int) -> Iterator[tuple[slice, slice, NeighbourSum]]:

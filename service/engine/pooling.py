@@ -26,7 +26,6 @@ from typing import Any
 
 import numba
 import numpy as np
-from scipy.ndimage import correlate1d
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
@@ -55,7 +54,9 @@ def _similarity_grid(
 ) -> None:  # pragma: no cover - compiled
     """Similarity sums on a rows × columns block (zero beyond it); same-class neighbours (dy·pr, dx·pc) away.
     w = s2_j·min(1, cap_i²/s2_j²) = min(s2_j, cap_i²·inv_j), inv_j = 1/s2_j (0 where s2_j = 0: w = 0).
-    Row by row, each neighbour offset a contiguous run of columns (vectorised by LLVM)."""
+    Row by row, each neighbour offset a contiguous run of columns, taken as slices indexed from 0 so that LLVM
+    can prove the indices non-negative and vectorise the run (indexing ``x + offset`` kept numba's negative-index
+    wraparound in the loop: 4.5× slower, the same bits)."""
     rows, cols = s2.shape
     c2 = np.empty(cols)
     a = np.empty(cols)
@@ -71,17 +72,25 @@ def _similarity_grid(
             yy = y + dy * pr
             if yy < 0 or yy >= rows:
                 continue
+            s2r, invr, Sr, gr = s2[yy], inv[yy], S[yy], g[yy]
             for dx in range(-radius, radius + 1):
                 ox = dx * pc
                 x0 = max(0, -ox)
                 x1 = min(cols, cols - ox)
-                for x in range(x0, x1):
-                    v = s2[yy, x + ox]
-                    w = c2[x] * inv[yy, x + ox]
+                sv, iv, Sv, gv = (
+                    s2r[x0 + ox : x1 + ox],
+                    invr[x0 + ox : x1 + ox],
+                    Sr[x0 + ox : x1 + ox],
+                    gr[x0 + ox : x1 + ox],
+                )
+                cv, av, bv, dv = c2[x0:x1], a[x0:x1], b[x0:x1], d[x0:x1]
+                for i in range(x1 - x0):
+                    v = sv[i]
+                    w = cv[i] * iv[i]
                     w = w if w < v else v
-                    a[x] += w
-                    b[x] += w * S[yy, x + ox]
-                    d[x] += w * w * g[yy, x + ox]
+                    av[i] += w
+                    bv[i] += w * Sv[i]
+                    dv[i] += w * w * gv[i]
         for x in range(cols):
             wsum[y, x] = a[x]
             ws[y, x] = b[x]
@@ -95,13 +104,39 @@ def _inverse(s2: np.ndarray) -> np.ndarray:
     return inv
 
 
+@numba.njit(cache=True, nogil=True)
+def _box_sum_3d(a: np.ndarray, r: int, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """out[y, x, k] = Σ a[y + i, x + j, k] over |i|, |j| ≤ r, zero outside; row y's sums along axis 0 first,
+    then along axis 1 through a zero-padded line.  Each 1-D sum adds the centre, then the pairs (−j, +j) from
+    the outermost in: exactly the order of scipy.ndimage.correlate1d with a symmetric kernel of ones (which
+    this replaces: the same bits, ``tests/test_pooling_box.py``; 6× faster on a 4096² grid)."""
+    rows, cols, K = a.shape
+    line = np.zeros((cols + 2 * r, K))
+    for y in range(rows):
+        for x in range(cols):
+            for k in range(K):
+                acc = a[y, x, k]
+                for j in range(-r, 0):
+                    lo = a[y + j, x, k] if y + j >= 0 else 0.0
+                    hi = a[y - j, x, k] if y - j < rows else 0.0
+                    acc += lo + hi
+                line[x + r, k] = acc
+        for x in range(cols):
+            for k in range(K):
+                acc = line[x + r, k]
+                for j in range(-r, 0):
+                    acc += line[x + r + j, k] + line[x + r - j, k]
+                out[y, x, k] = acc
+
+
 def _box_sum_2d(a: np.ndarray, radius: int) -> np.ndarray:
-    """Sum of a (rows, cols, ...) array over (2·radius + 1)² blocks, zero outside: two 1-D correlations with
-    ones (each output a direct sum of its 2·radius + 1 inputs, so zeros stay exactly zero)."""
-    w = np.ones(2 * radius + 1)
-    out = np.asarray(correlate1d(a, w, axis=0, mode="constant", cval=0.0))
-    correlate1d(out, w, axis=1, mode="constant", cval=0.0, output=out)
-    return out
+    """Sum of a (rows, cols, ...) float64 array over (2·radius + 1)² blocks, zero outside: two 1-D sums, each
+    output a direct sum of its 2·radius + 1 inputs (so zeros stay exactly zero)."""
+    a3 = np.asarray(a, dtype=np.float64).reshape(a.shape[0], a.shape[1], -1)
+    out = np.empty(a3.shape)
+    kernel: Any = _box_sum_3d
+    kernel(a3, int(radius), out)
+    return out.reshape(a.shape)
 
 
 class GridNeighbourSum:

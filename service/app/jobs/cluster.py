@@ -8,15 +8,18 @@ capture), keeps a bounded number in flight, and cancels what is left when the jo
 from __future__ import annotations
 
 import os
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import dask
+import numpy as np
 from distributed import Client, LocalCluster, WorkerPlugin
 
-from service.app.jobs.tasks import range_task, warm_worker
+from service.app.jobs.tasks import error_band_task, range_task, warm_worker
 from service.app.jobs.tiles import CancelToken, Mapper, RangeWork, TileRange, unpack_moments
 from service.engine.integrator import Moments
+from service.engine.pooling import GridNeighbourSum
 
 __all__ = ["Cluster", "dask_mapper", "local_cluster"]
 
@@ -140,4 +143,78 @@ def dask_mapper(cluster: Cluster, token: CancelToken, in_flight: int) -> Mapper:
                 f.cancel()
             fw.release()
 
+    def estimate(
+        work: RangeWork, ranges: list[TileRange], count: int, grid: GridNeighbourSum, on_range: Callable
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """The whole estimate on the workers: the ranges' moments stay where they were computed, and the
+        error model runs there too, in bands of the grid's row blocks (:func:`error_band_task`, each band
+        depending on the ranges under its rows and halo), so the API receives the mean, std_error and dof
+        alone and does no pooling.  ``on_range(range)`` reports each range done.  Returns (mean,
+        std_error, dof, ranges the compiled kernel integrated)."""
+        R = work.replicates
+        m = work.samples_per_photosite // R
+        workers = max(1, in_flight // 2)
+        cols, rows = grid.columns, grid.rows
+        blocks = -(-rows // grid.block_rows)
+        per = max(1, -(-blocks // (ERROR_BANDS_PER_WORKER * workers)))
+        h = grid.radius * grid.pr
+        finished: list[TileRange] = []
+        lock = threading.Lock()
+
+        def done_cb(r: TileRange) -> Callable:
+            def cb(_f) -> None:
+                with lock:
+                    finished.append(r)
+
+            return cb
+
+        (fw,) = client.scatter([work], broadcast=True, hash=False)
+        rfuts = []
+        for r in ranges:
+            f = client.submit(range_task, fw, r, pure=False)
+            f.add_done_callback(done_cb(r))
+            rfuts.append(f)
+        bands = []
+        for b0 in range(0, blocks, per):
+            r0, r1 = b0 * grid.block_rows, min(rows, (b0 + per) * grid.block_rows)
+            h0, h1 = max(0, r0 - h), min(rows, r1 + h)
+            deps = [f for f, r in zip(rfuts, ranges, strict=True) if r.first < h1 * cols and r.stop > h0 * cols]
+            bands.append(client.submit(error_band_task, grid, r0, r1, m, R, *deps, pure=False))
+        del rfuts  # each range's moments are released once the bands that need them are done
+        tail = () if work.channels == 1 else (work.channels,)
+        mean, se, dof = (np.empty((count, *tail)) for _ in range(3))
+        compiled: dict[int, bool] = {}
+        reported = 0
+        todo = list(bands)
+        try:
+            while todo:
+                token.check()
+                with lock:
+                    new, reported = finished[reported:], len(finished)
+                for r in new:
+                    on_range(r)
+                ready = [f for f in todo if f.done()]
+                if not ready:
+                    time.sleep(0.005)
+                    continue
+                for f in ready:
+                    todo.remove(f)
+                    b = f.result()
+                    sl = slice(b["row0"] * cols, b["row0"] * cols + len(b["mean"]))
+                    mean[sl], se[sl], dof[sl] = b["mean"], b["std_error"], b["dof"]
+                    compiled.update(b["compiled"])
+            with lock:
+                for r in finished[reported:]:
+                    on_range(r)
+        finally:
+            for f in todo:
+                f.cancel()
+            fw.release()
+        return mean, se, dof, sum(compiled.values())
+
+    mapper.estimate = estimate  # type: ignore[attr-defined]
     return mapper
+
+
+#: the error model of a tiled job runs on the workers in about this many bands of rows per worker
+ERROR_BANDS_PER_WORKER = 4

@@ -11,6 +11,7 @@ from __future__ import annotations
 import pickle
 import time
 
+import numpy as np
 from distributed import get_worker
 
 from service.app.integration import integrator_override
@@ -19,10 +20,13 @@ from service.app.jobs.tiles import RangeWork, TiledIntegrator, TileRange, local_
 from service.app.settings import get_settings
 from service.engine import kernels
 from service.engine.errors import InputError
+from service.engine.integrator import pooled_error_rows
 from service.engine.limits import Limits
+from service.engine.pooling import GridNeighbourSum
 
 __all__ = [
     "PROGRESS_TOPIC",
+    "error_band_task",
     "ProgressReporter",
     "error_body",
     "pack_result",
@@ -153,3 +157,40 @@ def warm_worker() -> float:
     first job; the cluster runs it on one worker at a time, so no two processes write numba's cache at once.
     Returns the seconds it took."""
     return kernels.warm_up()
+
+
+def error_band_task(grid: GridNeighbourSum, row0: int, row1: int, m: int, replicates: int, *parts: dict) -> dict:
+    """The error model of grid rows ``row0`` .. ``row1 − 1`` of a tiled capture, on this worker: the moments of
+    the ranges ``parts`` (:func:`range_task`'s, together covering the rows and their halo) are put together and
+    :func:`service.engine.integrator.pooled_error_rows` gives the rows' std_error and dof, bit for bit as the
+    whole image's error model would.  Returns the rows' mean, std_error and dof, and each range's
+    ``(first, compiled)``."""
+    cols = grid.columns
+    h = grid.radius * grid.pr
+    h0, h1 = max(0, row0 - h), min(grid.rows, row1 + h)
+    lo, hi = h0 * cols, h1 * cols
+    tail = parts[0]["mean"].shape[1:]
+    mean, m2 = np.empty((hi - lo, *tail)), np.empty((hi - lo, *tail))
+    with_ssw = parts[0]["ssw"] is not None
+    ssw = np.empty((hi - lo, *tail)) if with_ssw else None
+    covered = 0
+    for p in parts:
+        a, b = max(lo, p["first"]), min(hi, p["first"] + len(p["mean"]))
+        if a >= b:
+            continue
+        src, dst = slice(a - p["first"], b - p["first"]), slice(a - lo, b - lo)
+        mean[dst], m2[dst] = p["mean"][src], p["m2"][src]
+        if ssw is not None:
+            ssw[dst] = p["ssw"][src]
+        covered += b - a
+    if covered != hi - lo:
+        raise ValueError(f"the ranges cover {covered} of the {hi - lo} photosites of rows {h0}..{h1}")
+    se, dof = pooled_error_rows(mean, m2, ssw, replicates, m, grid, row0, row1, h0)
+    inner = slice((row0 - h0) * cols, (row1 - h0) * cols)
+    return {
+        "row0": row0,
+        "mean": np.ascontiguousarray(mean[inner]),
+        "std_error": se,
+        "dof": dof,
+        "compiled": [(int(p["first"]), bool(p["compiled"])) for p in parts],
+    }

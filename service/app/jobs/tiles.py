@@ -35,6 +35,7 @@ from service.engine.integrator import (
     integrate_tiles,
     tile_photosites,
 )
+from service.engine.pooling import GridNeighbourSum
 from service.engine.samplers import BLOCK
 
 __all__ = ["Cancelled", "CancelToken", "RangeWork", "TileRange", "TiledIntegrator", "local_map"]
@@ -221,6 +222,27 @@ class TiledIntegrator:
         done_tiles = done_samples = 0
         if self.progress is not None:
             self.progress(0, tiles, 0)
+
+        estimate = getattr(self.mapper, "estimate", None)
+        if (
+            estimate is not None
+            and isinstance(neighbour_sum, GridNeighbourSum)
+            and neighbour_sum.rows * neighbour_sum.columns == count
+        ):
+            # the error model on the workers too (a Dask mapper): the API receives the estimate, not moments
+
+            def on_range(r: TileRange) -> None:
+                nonlocal done_tiles, done_samples
+                done_tiles += -(-(r.stop - r.first) // tile)
+                done_samples += (r.stop - r.first) * n
+                if self.progress is not None:
+                    self.progress(done_tiles, tiles, done_samples)
+
+            mean, se, dof, self.compiled_ranges = estimate(work, ranges, count, neighbour_sum, on_range)
+            k = np.full(count, R, dtype=np.int64)
+            return Estimate(
+                mean=mean, std_error=se, samples_per_photosite=n, replicates=R, samples_used=k * (n // R), dof=dof
+            )
 
         def parts() -> Iterator[Moments]:  # copied into place as they come (no second full-size copy)
             nonlocal done_tiles, done_samples
