@@ -136,9 +136,7 @@ _CHILD = textwrap.dedent(
 @pytest.mark.parametrize(
     ("side", "spp", "bound_mib"),
     [
-        # in a fresh clone's CI run this case peaked above its bound (not reproduced in a separate process:
-        # 1431 MiB, benchmarks/bench_perf_memory.py); run by hand with -m memory until the cause is found
-        pytest.param(8192, 4, 1536, marks=pytest.mark.memory),
+        pytest.param(8192, 4, 1536, marks=pytest.mark.slow),
         pytest.param(16384, 1, 3072, marks=pytest.mark.slow),
     ],
 )
@@ -146,8 +144,15 @@ def test_large_capture_to_exr_stays_within_its_memory_bound(side, spp, bound_mib
     """8192² × 4 spp and 16384² × 1 spp captured and written to OpenEXR (strip by strip to a temporary file, as
     the HTTP route does) in a fresh process: peak resident set under 1.5 GiB and 3 GiB (the float64 result
     alone would be 1.5 GiB and 6 GiB).  The resident set is sampled while the large capture runs, after a 64²
-    capture of the same request in the same process: the bound is the capture's, not the one-time JIT
-    compilation's (a cold numba cache adds a few hundred MiB of LLVM; the Docker image compiles at build time)."""
+    capture of the same request in the same process, and numba's on-disk cache is filled first by a 64²
+    capture in a process of its own: the bound is the capture's, not the one-time JIT compilation's.  A
+    compile in the measured process leaves LLVM's freed arenas resident (glibc keeps them): in a fresh clone,
+    whose cache is empty, the 8192² case peaked above 1536 MiB with the compile in-process and at 1431 MiB with
+    a filled cache (the Docker image compiles at build time)."""
+    warm = subprocess.run(
+        [sys.executable, "-c", _CHILD, "64", str(spp)], cwd=ROOT, capture_output=True, text=True, timeout=900
+    )
+    assert warm.returncode == 0, warm.stderr[-2000:]
     out = subprocess.run(
         [sys.executable, "-c", _CHILD, str(side), str(spp)], cwd=ROOT, capture_output=True, text=True, timeout=900
     )

@@ -33,6 +33,8 @@ __all__ = ["BAND_PHOTOSITES", "CHUNK", "BandedEstimate", "SquareMean", "integrat
 
 #: photosites per band (about; whole row blocks of the error model): 16 MiB per float64 band array
 BAND_PHOTOSITES = 2**21
+#: up to this many photosites a band's error model runs on the capture's threads (the same bits with any number)
+ERROR_THREADS_MAX_PHOTOSITES = 2**24
 #: values per partial sum of :class:`SquareMean`
 CHUNK = 2**20
 
@@ -185,8 +187,10 @@ def integrate_plan_area_banded(
         mean_b += spare
         k = np.broadcast_to(np.int64(R), (stop - start,))
         ns = None if neighbour_sum is None else _BandSum(neighbour_sum, r0, r1, start)
-        # one thread per band: a second thread's block temporaries would cost the memory bound its margin
-        mean_b, se_b, dof_b = pooled_error(mean_b, m2_b, ssw_b, k, m, ns, out=spare, workers=1)
+        # the error model's row blocks on ``workers`` threads up to ERROR_THREADS_MAX_PHOTOSITES, one above: a
+        # second thread's block temporaries (~90 MiB at 8192 columns) would cost the 8192² memory bound its margin
+        threads = workers if count <= ERROR_THREADS_MAX_PHOTOSITES else 1
+        mean_b, se_b, dof_b = pooled_error(mean_b, m2_b, ssw_b, k, m, ns, out=spare, workers=threads)
         del m2_b, ssw_b
         loc = slice(r0 * cols - start, r1 * cols - start)
         dst = slice(r0 * cols, r1 * cols)
