@@ -277,7 +277,7 @@ def test_small_sweep_children_run_in_batches_with_their_own_bytes(make_jobs_app)
     assert done["state"] == "succeeded" and done["progress"]["children"]["succeeded"] == 12, done
     views = [client.get(f"/v1/jobs/{c['id']}").json() for c in done["children"]]
     batch_sizes = [v["progress"].get("batch_jobs", 1) for v in views]
-    assert max(batch_sizes) > 1, batch_sizes  # 12 children on 2 workers: 4 batches of 3
+    assert max(batch_sizes) > 1, batch_sizes  # 12 children on 2 workers: 2 batches of 6
     assert len({v["result"]["sha256"] for v in views}) == 12  # one result each
     for v in views[:: max(1, len(views) // 4)]:
         one = capture(pitch_m=v["parameters"]["sensor.pitch_m"])

@@ -54,8 +54,10 @@ SMALL_JOB_SAMPLES = 1 << 20
 #: the most samples in one batch of small children (about 0.1–0.2 s on one core: a DELETE or a stop waits
 #: at most that long for the batch's worker, which is then restarted)
 BATCH_SAMPLES = 1 << 22
-#: a sweep's small children are split into about this many batches per Dask worker
-BATCHES_PER_WORKER = 2
+#: a sweep's small children are split into about this many batches per Dask worker (one: 64 children of 64² ×
+#: 16 spp on 2 workers took 0.33–0.36 s against 0.37–0.42 s with two, fewer round trips; more batches come from
+#: BATCH_SAMPLES where a sweep is large)
+BATCHES_PER_WORKER = 1
 
 
 @dataclass
@@ -342,7 +344,7 @@ class JobService:
             queued = [r.id for r in recs[1:] if r.state == "queued"]
             self._check_queue(len(queued))
             self.store.insert_many(recs)
-            # BATCHES_PER_WORKER batches per worker: every worker busy, each with the next batch waiting
+            # BATCHES_PER_WORKER batches per worker: every worker busy
             workers = self.workers or self.settings.dask_workers or os.cpu_count() or 1
             cap = max(1, -(-len(small) // (BATCHES_PER_WORKER * workers)))
             self._small.update({j: (p, c, cap) for j, (p, c, _) in small.items()})
