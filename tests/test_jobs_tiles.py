@@ -165,3 +165,56 @@ def test_ranges_of_tiles_merge_to_the_integrators_estimate(channels, tile_sample
             integrate_tiles(f, sampler, 1, count, n, R, 2, 11, channels, tile_samples)
     with pytest.raises(ValueError, match="cover"):
         estimate_from_moments(parts[:-1], count, n, R, channels, nsum)
+
+
+#: a Bayer RGGB sensor (class period 2 × 2: a halo of 4 rows) tall enough for several error bands
+BAYER = {
+    "scene": {"kind": "zone_plate", "k": 3e9, "amplitude": 0.004, "offset": 0.005},
+    "sensor": {"preset": "imx363", "rows": 300, "columns": 40},
+    "sampling": {"sampler": "jittered", "samples_per_pixel": 16, "seed": 11, "method": "monte_carlo"},
+    "exposure_s": 0.01,
+    "output_quantity": "dn",
+}
+
+
+def test_error_bands_on_the_workers_give_the_whole_images_bytes(dask_cluster):
+    """The tiled job's error model on the workers, in bands of row blocks whose halos cross band boundaries
+    (a Bayer grid: same-class neighbours two rows apart), gives the synchronous capture's bytes."""
+    from service.app.jobs.cluster import Cluster, dask_mapper
+
+    warm_up()
+    reference = _bytes(capture, BAYER)
+    cluster = Cluster(dask_cluster.scheduler_address)
+    try:
+        integ = TiledIntegrator(dask_mapper(cluster, CancelToken(), in_flight=4), tiles_per_range=1, exclusive=True)
+        assert _bytes(capture, BAYER, integ) == reference
+        assert integ.ranges > 4
+    finally:
+        cluster.close()
+
+
+@pytest.mark.parametrize("channels", [1, 3])
+@pytest.mark.parametrize("period", [(1, 1), (2, 2)])
+def test_pooled_error_rows_is_the_whole_grids_error_model(channels, period):
+    """pooled_error_rows over bands of row blocks (each from moments covering only the band and its halo)
+    reproduces pooled_error over the whole grid bit for bit."""
+    from service.engine.integrator import pooled_error, pooled_error_rows
+    from service.engine.pooling import GridNeighbourSum
+
+    rows, cols, R, m = 150, 23, 4, 2
+    grid = GridNeighbourSum(rows, cols, period, block_rows=16)
+    rng = np.random.default_rng(channels + 10 * period[0])
+    shape = (rows * cols,) if channels == 1 else (rows * cols, channels)
+    mean, m2, ssw = rng.random(shape), rng.random(shape) * 1e-3, rng.random(shape) * 1e-3
+    m2[::17] = 0.0  # photosites whose replicates agreed
+    k = np.full(rows * cols, R)
+    _, se, dof = pooled_error(mean, m2, ssw, k, m, grid)
+    h = grid.radius * grid.pr
+    for r0, r1 in [(0, 16), (16, 64), (64, 144), (144, 150)]:
+        h0, h1 = max(0, r0 - h), min(rows, r1 + h)
+        sl = slice(h0 * cols, h1 * cols)
+        se_b, dof_b = pooled_error_rows(mean[sl], m2[sl], ssw[sl], R, m, grid, r0, r1, h0)
+        assert np.array_equal(se_b, se[r0 * cols : r1 * cols], equal_nan=True)
+        assert np.array_equal(dof_b, dof[r0 * cols : r1 * cols], equal_nan=True)
+    with pytest.raises(ValueError, match="do not cover the halo"):
+        pooled_error_rows(mean[16 * cols :], m2[16 * cols :], ssw[16 * cols :], R, m, grid, 16, 64, 16)
