@@ -207,21 +207,14 @@ class JobStore:
     def update(self, job_id: str, **changes: Any) -> None:
         if not changes:
             return
-        sets = ", ".join(f"{k} = ?" for k in changes)
-        vals = [json.dumps(v) if k in _JSON_FIELDS and v is not None else v for k, v in changes.items()]
+        sets, vals = _assignments(changes)
         with self._connect() as db:
             db.execute(f"UPDATE jobs SET {sets} WHERE id = ?", (*vals, job_id))
 
     def transition(self, job_id: str, from_states: tuple[str, ...], **changes: Any) -> bool:
         """Update only if the job is in one of ``from_states``; True if it was."""
-        sets = ", ".join(f"{k} = ?" for k in changes)
-        vals = [json.dumps(v) if k in _JSON_FIELDS and v is not None else v for k, v in changes.items()]
-        marks = ", ".join("?" for _ in from_states)
         with self._connect() as db:
-            cur = db.execute(
-                f"UPDATE jobs SET {sets} WHERE id = ? AND state IN ({marks})", (*vals, job_id, *from_states)
-            )
-            return cur.rowcount > 0
+            return _transition(db, job_id, from_states, changes)
 
     def transition_many(self, items: list[tuple[str, tuple[str, ...], dict[str, Any]]]) -> list[bool]:
         """Several :meth:`transition` calls ``(job_id, from_states, changes)`` in one transaction (a batch of
@@ -231,13 +224,7 @@ class JobStore:
             db.execute("BEGIN IMMEDIATE")
             try:
                 for job_id, from_states, changes in items:
-                    sets = ", ".join(f"{k} = ?" for k in changes)
-                    vals = [json.dumps(v) if k in _JSON_FIELDS and v is not None else v for k, v in changes.items()]
-                    marks = ", ".join("?" for _ in from_states)
-                    cur = db.execute(
-                        f"UPDATE jobs SET {sets} WHERE id = ? AND state IN ({marks})", (*vals, job_id, *from_states)
-                    )
-                    done.append(cur.rowcount > 0)
+                    done.append(_transition(db, job_id, from_states, changes))
                 db.execute("COMMIT")
             except BaseException:
                 db.execute("ROLLBACK")
@@ -366,6 +353,20 @@ class JobStore:
             v = getattr(rec, name)
             out[name] = json.dumps(v) if name in _JSON_FIELDS and v is not None else v
         return out
+
+
+def _assignments(changes: dict[str, Any]) -> tuple[str, list[Any]]:
+    """The ``SET`` clause of ``changes`` and its values (the JSON fields encoded)."""
+    sets = ", ".join(f"{k} = ?" for k in changes)
+    return sets, [json.dumps(v) if k in _JSON_FIELDS and v is not None else v for k, v in changes.items()]
+
+
+def _transition(db: sqlite3.Connection, job_id: str, from_states: tuple[str, ...], changes: dict[str, Any]) -> bool:
+    """Apply ``changes`` to the job only if it is in one of ``from_states``; True if it was."""
+    sets, vals = _assignments(changes)
+    marks = ", ".join("?" for _ in from_states)
+    cur = db.execute(f"UPDATE jobs SET {sets} WHERE id = ? AND state IN ({marks})", (*vals, job_id, *from_states))
+    return cur.rowcount > 0
 
 
 class ResultStore:
